@@ -4,4 +4,5 @@
 
 pub mod clock;
 pub mod fixed_step;
+pub mod sample;
 pub mod timing;

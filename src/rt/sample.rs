@@ -1,0 +1,153 @@
+//! The fixed-size records the solver thread emits: the state sample (published over shared
+//! memory and logged), per-step timing, thermal samples and events. All are `Copy` and free of
+//! pointers, so pushing them into a bounded queue or a shared-memory slot never allocates.
+
+use serde::Serialize;
+
+/// Auxiliary bearings and magnetic bearings of the emulated machine (the paper's machine has
+/// two of each; the real-time model requires exactly this many).
+pub const BEARINGS: usize = 2;
+
+/// Emulator state flags (bits of [`StateSample::flags`]).
+pub mod flags {
+    /// Mains power present.
+    pub const POWERED: u32 = 1 << 0;
+    /// The DC bus is above its undervoltage threshold.
+    pub const POWER_GOOD: u32 = 1 << 1;
+    /// The amplifiers are enabled by the controller.
+    pub const AMPLIFIERS_ENABLED: u32 = 1 << 2;
+    /// Journal A in contact with its inner race.
+    pub const CONTACT_A: u32 = 1 << 3;
+    /// Journal B in contact with its inner race.
+    pub const CONTACT_B: u32 = 1 << 4;
+    /// The whirl detector sees backward whirl at either bearing.
+    pub const BACKWARD_WHIRL: u32 = 1 << 5;
+    /// The levitation loop is enabled.
+    pub const LEVITATION_ENABLED: u32 = 1 << 6;
+}
+
+/// One instant of the emulated machine, as the solver publishes it. `repr(C)`, fixed size.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StateSample {
+    /// Solver step index.
+    pub step: u64,
+    /// Simulated time since the start of the run.
+    pub sim_time_s: f64,
+    /// Rotor spin speed.
+    pub spin_speed_rad_s: f64,
+    /// Rotor spin angle (wrapped to [0, 2π)).
+    pub spin_angle_rad: f64,
+    /// Journal centre at each auxiliary bearing, housing frame.
+    pub journal_xy_m: [[f64; 2]; BEARINGS],
+    /// Journal displacement at each magnetic bearing (what its position sensor reads).
+    pub amb_xy_m: [[f64; 2]; BEARINGS],
+    /// Coil control current of each magnetic bearing axis.
+    pub amb_current_a: [[f64; 2]; BEARINGS],
+    /// Force of each magnetic bearing on the rotor.
+    pub amb_force_n: [[f64; 2]; BEARINGS],
+    /// Journal orbit radius |r| at each auxiliary bearing.
+    pub orbit_radius_m: [f64; BEARINGS],
+    /// |r| − clearance (positive in contact).
+    pub penetration_m: [f64; BEARINGS],
+    /// Rotor–inner-race normal force.
+    pub contact_force_n: [f64; BEARINGS],
+    /// Friction force at that contact.
+    pub friction_force_n: [f64; BEARINGS],
+    /// Slip velocity of the journal surface over the inner race.
+    pub slip_m_s: [f64; BEARINGS],
+    /// Inner-race spin speed.
+    pub inner_speed_rad_s: [f64; BEARINGS],
+    /// Outer-race centre.
+    pub outer_xy_m: [[f64; 2]; BEARINGS],
+    /// Damper film force on the outer race (zero without a damper).
+    pub sfd_force_n: [[f64; 2]; BEARINGS],
+    /// Ball temperature over ambient.
+    pub ball_temperature_rise_c: [f64; BEARINGS],
+    /// DC bus voltage.
+    pub bus_voltage_v: f64,
+    /// Bits of [`flags`].
+    pub flags: u32,
+    /// Internal substeps taken in this step.
+    pub substeps: u32,
+}
+
+/// Timing of one solver step (nanoseconds of the loop's clock).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StepTiming {
+    /// Step index.
+    pub step: u64,
+    /// The step's absolute deadline.
+    pub deadline_ns: u64,
+    /// Wake-up minus deadline.
+    pub lateness_ns: u64,
+    /// Time spent in the step.
+    pub compute_ns: u64,
+    /// Time since the previous wake-up (0 for the first step).
+    pub period_ns: u64,
+    /// Overruns counted so far.
+    pub overruns: u64,
+}
+
+/// The thermal network of both bearings, sampled at its own (slower) rate.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct ThermalSample {
+    /// Simulated time.
+    pub sim_time_s: f64,
+    /// Lump temperatures per bearing: inner race, balls, outer race, housing, shaft journal.
+    pub temperatures_c: [[f64; 5]; BEARINGS],
+}
+
+/// What an event is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// Mains power lost.
+    PowerLoss,
+    /// Mains power restored.
+    PowerRestore,
+    /// The bus fell below its undervoltage threshold.
+    PowerGoodLost,
+    /// The controller (or a scenario) disabled the amplifiers.
+    AmplifiersDisabled,
+    /// The amplifiers were enabled.
+    AmplifiersEnabled,
+    /// A journal touched its inner race for the first time in this drop.
+    FirstContact,
+    /// A journal completed a full backward turn around its clearance.
+    WhirlOnset,
+    /// The rotor left the bearings and is levitated again.
+    Relevitated,
+    /// A step ended after the next deadline.
+    Overrun,
+    /// The logger's queue was full and a record was dropped.
+    LogQueueFull,
+    /// A command arrived.
+    Command,
+}
+
+/// An event of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Event {
+    /// Simulated time.
+    pub sim_time_s: f64,
+    /// What happened.
+    pub kind: EventKind,
+    /// The bearing concerned, if any.
+    pub bearing: Option<u8>,
+    /// A figure that goes with it (e.g. a contact force), if any.
+    pub value: Option<f64>,
+}
+
+/// A record for the logger thread.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LogRecord {
+    /// A state sample.
+    State(StateSample),
+    /// One step's timing.
+    Timing(StepTiming),
+    /// A thermal sample.
+    Thermal(ThermalSample),
+    /// An event.
+    Event(Event),
+}
