@@ -5,14 +5,18 @@
 //! - [`sim`]: analyses and steppers built from the models (modal analysis, ...).
 //! - [`config`]: the machine as TOML, validated with key paths in every message.
 //! - [`rt`]: clocks, the fixed-step loop and its timing statistics.
+//! - [`emulator`] and [`scenario`]: the emulated machine as the solver thread steps it, and the
+//!   timelines of injected events it runs.
 //! - [`log`], [`plot`] and [`cli`]: the edges: MCAP logs, PNG plots and the command line.
 
 #![deny(missing_docs)]
 
 pub mod cli;
 pub mod config;
+pub mod emulator;
 pub mod log;
 pub mod model;
 pub mod plot;
 pub mod rt;
+pub mod scenario;
 pub mod sim;

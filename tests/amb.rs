@@ -128,7 +128,7 @@ fn coil_current_lag_and_slew() {
     let bus = Bus::charged(&p);
     let mut s = AxisState {
         current_a: 10.0,
-        integral_m_s: 0.0,
+        ..AxisState::default()
     };
     let off = AxisInput {
         position_m: 0.0,
@@ -188,4 +188,38 @@ fn paper_amb_constants_levitate() {
         xs.iter().all(|x| x.abs() < 0.3e-3),
         "stays clear of the 0.3 mm auxiliary gap"
     );
+}
+
+/// With the amplifier off, control and bias currents free-wheel through L/R together, so at a
+/// fixed displacement the force b k_i i + b² k_x x falls as e^(−2tR/L) for the negative-stiffness
+/// part (F ∝ (i_b ± i)², Schweitzer & Maslen ch. 2): no pull remains once the coils are empty.
+#[test]
+fn negative_stiffness_goes_with_the_bias() {
+    let p = params();
+    let bus = Bus::charged(&p);
+    let mut s = AxisState::default();
+    let off = AxisInput {
+        position_m: 100e-6,
+        velocity_m_s: 0.0,
+        amplifier_enabled: false,
+    };
+    let f0 = p.force_n(0.0, off.position_m, 1.0);
+    assert!((f0 - 100.0).abs() < 1e-9, "k_x x at full bias: {f0}");
+    let dt = 1e-4;
+    let mut f = 0.0;
+    for _ in 0..200 {
+        f = p.step_axis(&mut s, &off, &bus, 0.0, dt);
+    }
+    let t = 200.0 * dt;
+    let expected = f0 * (-2.0 * t * p.coil_resistance_ohm / p.coil_inductance_h).exp();
+    assert!((f - expected).abs() < 1e-9 * f0, "{f} vs {expected}");
+    // Driving again restores the bias with the current loop's lag.
+    let on = AxisInput {
+        amplifier_enabled: true,
+        ..off
+    };
+    for _ in 0..100 {
+        p.step_axis(&mut s, &on, &bus, 0.0, dt);
+    }
+    assert!(s.bias_deficit < 1e-6, "{}", s.bias_deficit);
 }

@@ -122,7 +122,7 @@ fn drag_torque_opposes_spin() {
 #[test]
 fn ball_set_table_is_hertzian_and_accurate() {
     let b = bearing();
-    let table = b.ball_set_table(100e-6, 41, 6);
+    let table = b.ball_set_table(100e-6, 41, 6, 0.0);
     let direct = |d: f64| {
         let pitch = 2.0 * PI / b.ball_count as f64;
         (0..6)

@@ -3,7 +3,7 @@
 //! assert "at least", never a maximum).
 
 use touchdown::rt::clock::{Clock, MonotonicClock, VirtualClock};
-use touchdown::rt::fixed_step::{FixedStepLoop, LoopError, OverrunPolicy, StepOutcome};
+use touchdown::rt::fixed_step::{FixedStepLoop, LoopError, OverrunPolicy, StepInfo, StepOutcome};
 use touchdown::rt::timing::Histogram;
 
 const PERIOD_NS: u64 = 100_000; // 10 kHz
@@ -43,7 +43,8 @@ fn deadlines_are_absolute() {
 /// again after them; skip drops the 3 ticks each slow step covers.
 #[test]
 fn overrun_policies_catch_up_and_skip() {
-    let slow = |c: &mut VirtualClock, k: u64| {
+    let slow = |c: &mut VirtualClock, info: &StepInfo| {
+        let k = info.index;
         c.advance_ns(if k % 10 == 9 { 350_000 } else { 10_000 });
         StepOutcome::Continue
     };
@@ -86,7 +87,8 @@ fn abort_after_n_overruns() {
     let mut lp = FixedStepLoop::new(PERIOD_NS, OverrunPolicy::AbortAfter(3));
     let mut ran = 0;
     let err = lp
-        .run(&mut clock, 1000, |c, k| {
+        .run(&mut clock, 1000, |c, info| {
+            let k = info.index;
             ran += 1;
             c.advance_ns(if k % 50 == 49 { 150_000 } else { 1_000 });
             StepOutcome::Continue
@@ -109,8 +111,8 @@ fn step_can_stop() {
     let mut clock = VirtualClock::new();
     let mut lp = FixedStepLoop::new(PERIOD_NS, OverrunPolicy::CatchUp);
     let ran = lp
-        .run(&mut clock, 100, |_, k| {
-            if k == 41 {
+        .run(&mut clock, 100, |_, info| {
+            if info.index == 41 {
                 StepOutcome::Stop
             } else {
                 StepOutcome::Continue

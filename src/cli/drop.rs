@@ -77,7 +77,7 @@ struct Report<'a> {
 }
 
 /// Builds the film model for the damper support (the FE Reynolds solver).
-fn film_for(
+pub(crate) fn film_for(
     config: &MachineConfig,
     fluid_inertia: bool,
 ) -> Result<Option<Box<dyn SqueezeFilm>>, CliError> {

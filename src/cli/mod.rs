@@ -7,6 +7,7 @@ mod modal;
 mod plot;
 mod sfd;
 mod study;
+mod validate;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -42,6 +43,10 @@ pub enum Command {
     /// The paper's design studies: supports, damper clearance, fluid inertia; cases in parallel.
     #[command(allow_negative_numbers = true)]
     Study(study::StudyArgs),
+    /// The reduced real-time model against the high-fidelity drop on the same cases: peak
+    /// contact force, largest penetration and the backward-whirl verdict.
+    #[command(name = "validate-reduced")]
+    ValidateReduced(validate::ValidateArgs),
 }
 
 /// Everything a command can fail with.
@@ -73,6 +78,9 @@ pub enum CliError {
     /// A plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
+    /// A run completed but failed its checks.
+    #[error("{0}")]
+    Failed(String),
     /// Writing output failed.
     #[error("cannot write {path}: {cause}")]
     Write {
@@ -94,6 +102,7 @@ impl CliError {
             | CliError::Log(_)
             | CliError::Sfd(_)
             | CliError::Plot(_)
+            | CliError::Failed(_)
             | CliError::Write { .. } => 1,
         }
     }
@@ -107,6 +116,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Plot(args) => plot::run(&args),
         Command::Sfd(args) => sfd::run(&args),
         Command::Study(args) => study::run(&args),
+        Command::ValidateReduced(args) => validate::run(&args),
     }
 }
 

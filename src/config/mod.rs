@@ -9,6 +9,7 @@ mod amb;
 mod bearing;
 mod drop;
 mod rotor;
+mod rt;
 mod sfd;
 
 use std::fmt;
@@ -19,6 +20,7 @@ use serde::{Deserialize, Serialize};
 pub use amb::AmbConfig;
 pub use bearing::{AuxiliaryBearingConfig, BallBearingConfig, ThermalConfig};
 pub use drop::{DropConfig, SupportKind};
+pub use rt::RtConfig;
 pub use rotor::{
     DiskConfig, MaterialConfig, RotorConfig, SectionConfig, SupportConfig, UnbalanceConfig,
 };
@@ -52,6 +54,9 @@ pub struct MachineConfig {
     /// The magnetic bearings (the real-time emulator levitates the rotor with them).
     #[serde(default)]
     pub amb: Option<AmbConfig>,
+    /// The real-time emulator (defaults when absent).
+    #[serde(default)]
+    pub rt: RtConfig,
 }
 
 /// Where a configuration came from, for messages.
@@ -216,6 +221,13 @@ impl MachineConfig {
         }
         if let Some(amb) = &self.amb {
             amb.validate("amb", &self.rotor)?;
+        }
+        self.rt.validate("rt")?;
+        if self.rt.support == Some(SupportKind::Sfd) && self.sfd.is_none() {
+            return Err(Invalid::new(
+                "rt.support",
+                "is \"sfd\" but the file has no [sfd] section",
+            ));
         }
         if let Some(drop) = &self.drop {
             drop.validate("drop", &self.rotor)?;

@@ -58,6 +58,9 @@ pub struct AxisState {
     pub current_a: f64,
     /// Integral of the displacement (the PID's integrator).
     pub integral_m_s: f64,
+    /// How far the bias flux has fallen from nominal, 1 − i_bias/i_bias,0 (0 while driven).
+    /// Current gain and negative stiffness scale with the bias as b and b² (F ∝ (i_b ± i)²).
+    pub bias_deficit: f64,
 }
 
 /// Inputs of one axis at a step.
@@ -126,15 +129,20 @@ impl AmbParams {
             // The coil cannot change faster than the bus voltage allows: |di/dt| ≤ V/L.
             let slew = bus.voltage_v / self.coil_inductance_h * dt_s;
             state.current_a += (lagged - state.current_a).clamp(-slew, slew);
+            state.bias_deficit *= (-dt_s / tau).exp();
         } else {
-            // Free-wheeling coil: the current decays through L/R.
-            state.current_a *= (-dt_s * self.coil_resistance_ohm / self.coil_inductance_h).exp();
+            // Free-wheeling coils: control and bias currents decay through L/R.
+            let decay = (-dt_s * self.coil_resistance_ohm / self.coil_inductance_h).exp();
+            state.current_a *= decay;
+            state.bias_deficit = 1.0 - (1.0 - state.bias_deficit) * decay;
         }
-        self.force_n(state.current_a, input.position_m)
+        self.force_n(state.current_a, input.position_m, 1.0 - state.bias_deficit)
     }
 
-    /// F = k_i i + k_x x.
-    pub fn force_n(&self, current_a: f64, position_m: f64) -> f64 {
-        self.current_gain_n_a * current_a + self.negative_stiffness_n_m * position_m
+    /// F = b k_i i + b² k_x x with b the bias fraction (1 at nominal bias).
+    pub fn force_n(&self, current_a: f64, position_m: f64, bias_fraction: f64) -> f64 {
+        bias_fraction
+            * (self.current_gain_n_a * current_a
+                + bias_fraction * self.negative_stiffness_n_m * position_m)
     }
 }

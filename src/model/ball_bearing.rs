@@ -426,12 +426,14 @@ pub struct BallSetTable {
 impl BallBearing {
     /// Tabulates the ball set's radial load at `points` displacements up to `max_deflection_m`,
     /// each averaged over `cage_samples` cage angles in one ball pitch (quasi-static balls,
-    /// [`BallBearing::equilibrium_ball`]).
+    /// [`BallBearing::equilibrium_ball`]), with the inner race spinning at `inner_speed_rad_s`
+    /// (the cage at its kinematic ratio, the balls' centrifugal force in the balance, eq. 27).
     pub fn ball_set_table(
         &self,
         max_deflection_m: f64,
         points: usize,
         cage_samples: usize,
+        inner_speed_rad_s: f64,
     ) -> BallSetTable {
         let points = points.max(2);
         let samples = cage_samples.max(1);
@@ -445,6 +447,7 @@ impl BallBearing {
                         let races = Races {
                             inner_xy_m: [d, 0.0],
                             cage_angle_rad: pitch * c as f64 / samples as f64,
+                            cage_speed_rad_s: self.cage_ratio * inner_speed_rad_s,
                             ..Races::default()
                         };
                         -(0..self.ball_count)

@@ -30,6 +30,23 @@ pub enum StepOutcome {
     Stop,
 }
 
+/// What the loop tells a step about itself.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepInfo {
+    /// Index of the step (0, 1, ...), counting executed steps.
+    pub index: u64,
+    /// Its absolute deadline on the loop's clock.
+    pub deadline_ns: u64,
+    /// When it woke.
+    pub wake_ns: u64,
+    /// Wake-up minus deadline.
+    pub lateness_ns: u64,
+    /// Time since the previous wake-up (0 for the first step).
+    pub period_ns: u64,
+    /// Overruns before this step.
+    pub overruns: u64,
+}
+
 /// Errors of the loop.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum LoopError {
@@ -131,8 +148,8 @@ impl FixedStepLoop {
     }
 
     /// Runs up to `steps` steps, step k waking at start + k·period (plus skipped ticks);
-    /// `step(clock, index)` does the work. Returns the steps run. Allocation-free.
-    pub fn run<C: Clock, F: FnMut(&mut C, u64) -> StepOutcome>(
+    /// `step(clock, info)` does the work. Returns the steps run. Allocation-free.
+    pub fn run<C: Clock, F: FnMut(&mut C, &StepInfo) -> StepOutcome>(
         &mut self,
         clock: &mut C,
         steps: u64,
@@ -146,12 +163,22 @@ impl FixedStepLoop {
             let deadline = start.saturating_add(tick.saturating_mul(self.period_ns));
             clock.wait_until_ns(deadline);
             let wake = clock.now_ns();
-            self.timing.lateness.record(wake.saturating_sub(deadline));
-            if let Some(prev) = last_wake {
-                self.timing.period.record(wake.saturating_sub(prev));
+            let lateness_ns = wake.saturating_sub(deadline);
+            self.timing.lateness.record(lateness_ns);
+            let period_ns = last_wake.map_or(0, |prev| wake.saturating_sub(prev));
+            if last_wake.is_some() {
+                self.timing.period.record(period_ns);
             }
             last_wake = Some(wake);
-            let outcome = step(clock, executed);
+            let info = StepInfo {
+                index: executed,
+                deadline_ns: deadline,
+                wake_ns: wake,
+                lateness_ns,
+                period_ns,
+                overruns: self.timing.overruns,
+            };
+            let outcome = step(clock, &info);
             let end = clock.now_ns();
             self.timing.compute.record(end.saturating_sub(wake));
             executed += 1;

@@ -15,7 +15,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-use crate::config::{DropConfig, MachineConfig, SupportKind};
+use crate::config::{AuxiliaryBearingConfig, DropConfig, MachineConfig, SupportKind};
 use crate::model::ball_bearing::{Ball, BallBearing, Races};
 use crate::model::contact::{Stribeck, hertz_force_n, line_contact_stiffness};
 use crate::model::fatigue::{FatigueError, FatigueSummary, InnerRaceFatigue, SnCurve};
@@ -79,6 +79,90 @@ pub trait SqueezeFilm {
         position_m: [f64; 2],
         velocity_m_s: [f64; 2],
     ) -> Result<FilmCoefficients, String>;
+}
+
+/// The levitated rotor at the drop speed, as (q, q̇): its static deflection under gravity with
+/// the levitation nodes pinned, plus the orbit of its geometric centre about the mass centre.
+pub fn levitated_full_state(
+    config: &MachineConfig,
+    drop: &DropConfig,
+    rotor: &Rotor,
+) -> Result<(Vec<f64>, Vec<f64>), DropError> {
+    let n = rotor.dof_count();
+    let pinned: Vec<usize> = drop
+        .levitation_positions_m
+        .iter()
+        .flat_map(|&z| {
+            let node = rotor.nearest_node(z);
+            [dof(node, Dof::X), dof(node, Dof::Y)]
+        })
+        .collect();
+    let free: Vec<usize> = (0..n).filter(|d| !pinned.contains(d)).collect();
+    let k = DMatrix::from_fn(free.len(), free.len(), |i, j| {
+        rotor.stiffness[(free[i], free[j])]
+    });
+    let fg = rotor.gravity_force_n();
+    let f = DVector::from_fn(free.len(), |i, _| fg[free[i]]);
+    let q_free = k.lu().solve(&f).ok_or(DropError::Levitation)?;
+    let mut q = vec![0.0; n];
+    let mut qd = vec![0.0; n];
+    for (i, &d) in free.iter().enumerate() {
+        q[d] = q_free[i];
+    }
+    // A levitated rotor spins about its mass centre: the geometric centre orbits it at
+    // e = U/m (static unbalance), x = −e cos ψ, y = −e sin ψ, ψ = Ωt + φ. Starting on that orbit
+    // keeps the released mass centre from drifting.
+    let omega = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let mass = rotor.mass_kg();
+    for u in &rotor.unbalances {
+        let e = u.magnitude_kg_m / mass;
+        let (s, c) = u.phase_rad.sin_cos();
+        for node in 0..rotor.node_count() {
+            q[dof(node, Dof::X)] -= e * c;
+            q[dof(node, Dof::Y)] -= e * s;
+            qd[dof(node, Dof::X)] += e * omega * s;
+            qd[dof(node, Dof::Y)] -= e * omega * c;
+        }
+    }
+    Ok((q, qd))
+}
+
+/// The bearing's thermal network (eq. 43-48), with the damper film between outer race and
+/// housing when the support is the damper.
+pub(crate) fn thermal_network(
+    config: &MachineConfig,
+    ab: &AuxiliaryBearingConfig,
+    bearing: &BallBearing,
+    support: SupportKind,
+) -> ThermalNetwork {
+    let film_path = match (support, &config.sfd) {
+        (SupportKind::Sfd, Some(f)) => Some(FilmPath {
+            radius_m: f.radius_m(),
+            land_clearance_m: f.radial_clearance_m,
+            land_length_m: 2.0 * f.land_length_m(),
+            groove_clearance_m: f.radial_clearance_m * f.groove_clearance_ratio,
+            groove_length_m: f.groove_length_m,
+        }),
+        _ => None,
+    };
+    let half_ball = bearing.ball_diameter_m / 2.0;
+    ThermalNetwork::new(
+        &ab.thermal,
+        ab.ambient_temperature_c,
+        ab.bearing.poisson_ratio,
+        LumpMasses {
+            inner_kg: bearing.inner_race_mass_kg,
+            balls_kg: bearing.ball_mass_kg * bearing.ball_count as f64,
+            outer_kg: bearing.outer_race_mass_kg,
+        },
+        [
+            bearing.pitch_radius_m - half_ball,
+            bearing.pitch_radius_m + half_ball,
+            ab.thermal.housing_radius_m,
+            half_ball,
+        ],
+        film_path,
+    )
 }
 
 impl DropSystem {
@@ -330,34 +414,7 @@ impl DropSystem {
         };
         let film_state = vec![FilmCoefficients::default(); stations.len()];
         let outer_mass_kg = bearing.outer_race_mass_kg;
-        let film_path = match (options.support, &config.sfd) {
-            (SupportKind::Sfd, Some(f)) => Some(FilmPath {
-                radius_m: f.radius_m(),
-                land_clearance_m: f.radial_clearance_m,
-                land_length_m: 2.0 * f.land_length_m(),
-                groove_clearance_m: f.radial_clearance_m * f.groove_clearance_ratio,
-                groove_length_m: f.groove_length_m,
-            }),
-            _ => None,
-        };
-        let half_ball = bearing.ball_diameter_m / 2.0;
-        let thermal = ThermalNetwork::new(
-            &ab.thermal,
-            ab.ambient_temperature_c,
-            b.poisson_ratio,
-            LumpMasses {
-                inner_kg: bearing.inner_race_mass_kg,
-                balls_kg: bearing.ball_mass_kg * bearing.ball_count as f64,
-                outer_kg: outer_mass_kg,
-            },
-            [
-                bearing.pitch_radius_m - half_ball,
-                bearing.pitch_radius_m + half_ball,
-                ab.thermal.housing_radius_m,
-                half_ball,
-            ],
-            film_path,
-        );
+        let thermal = thermal_network(config, ab, &bearing, options.support);
         if options.support == SupportKind::Sfd && film.is_none() {
             return Err(DropError::MissingSection("sfd"));
         }
@@ -412,54 +469,22 @@ impl DropSystem {
         Ok(system)
     }
 
-    /// The levitated rotor at the drop speed: its static deflection under gravity with the
-    /// levitation nodes pinned, plus the orbit of its geometric centre about the mass centre;
-    /// races and balls at rest and unloaded.
+    /// The levitated rotor at the drop speed ([`levitated_full_state`]); races and balls at rest
+    /// and unloaded, at ambient temperature.
     fn levitated_state(
         &self,
         config: &MachineConfig,
         drop: &DropConfig,
     ) -> Result<Vec<f64>, DropError> {
         let l = self.layout;
-        let n = l.n;
-        let pinned: Vec<usize> = drop
-            .levitation_positions_m
-            .iter()
-            .flat_map(|&z| {
-                let node = self.rotor.nearest_node(z);
-                [dof(node, Dof::X), dof(node, Dof::Y)]
-            })
-            .collect();
-        let free: Vec<usize> = (0..n).filter(|d| !pinned.contains(d)).collect();
-        let k = DMatrix::from_fn(free.len(), free.len(), |i, j| {
-            self.rotor.stiffness[(free[i], free[j])]
-        });
-        let fg = self.rotor.gravity_force_n();
-        let f = DVector::from_fn(free.len(), |i, _| fg[free[i]]);
-        let q_free = k.lu().solve(&f).ok_or(DropError::Levitation)?;
+        let (q, qd) = levitated_full_state(config, drop, &self.rotor)?;
         let mut y = vec![0.0; l.len()];
-        for (i, &d) in free.iter().enumerate() {
-            y[l.q() + d] = q_free[i];
-        }
-        let omega = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
-        y[l.spin_speed()] = omega;
+        y[l.q()..l.q() + l.n].copy_from_slice(&q);
+        y[l.qd()..l.qd() + l.n].copy_from_slice(&qd);
+        y[l.spin_speed()] = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
         for b in 0..l.stations {
             let s = l.station(b);
             y[s + 11..s + 11 + LUMPS].fill(self.thermal.ambient_c);
-        }
-        // A levitated rotor spins about its mass centre: the geometric centre orbits it at
-        // e = U/m (static unbalance), x = −e cos ψ, y = −e sin ψ, ψ = Ωt + φ. Starting on that orbit
-        // keeps the released mass centre from drifting.
-        let mass = self.rotor.mass_kg();
-        for u in &self.rotor.unbalances {
-            let e = u.magnitude_kg_m / mass;
-            let (s, c) = u.phase_rad.sin_cos();
-            for node in 0..self.rotor.node_count() {
-                y[l.q() + dof(node, Dof::X)] -= e * c;
-                y[l.q() + dof(node, Dof::Y)] -= e * s;
-                y[l.qd() + dof(node, Dof::X)] += e * omega * s;
-                y[l.qd() + dof(node, Dof::Y)] -= e * omega * c;
-            }
         }
         Ok(y)
     }

@@ -4,3 +4,4 @@ pub mod drop;
 pub mod drop_film;
 pub mod integrator;
 pub mod modal;
+pub mod reduced;

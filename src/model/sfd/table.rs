@@ -20,7 +20,7 @@
 
 use serde::Serialize;
 
-use super::{FilmSolver, SfdError, SfdForce};
+use super::{FilmCoefficients, FilmSolver, SfdError, SfdForce};
 use crate::config::{SfdCavitation, SfdConfig};
 
 /// Tabulated quantities at one ε: C_rr·s³, C_tt·s³, M_rr·s, M_tt·s, F_s with s = √(1 − ε²).
@@ -146,24 +146,16 @@ impl SfdTable {
         out
     }
 
-    /// The force for an outer-race state in the housing's x-y frame, as the FE solver's
-    /// [`FilmSolver::force`] returns it for a full film.
-    pub fn force(
-        &self,
-        position_m: [f64; 2],
-        velocity_m_s: [f64; 2],
-    ) -> Result<SfdForce, SfdError> {
+    /// The film's linear form F = F_s − C v − M a at an outer-race position, in the housing's x-y
+    /// frame: C = R diag(C_rr, C_tt) Rᵀ, M = R diag(M_rr, M_tt) Rᵀ with R the rotation to the
+    /// eccentricity direction. Allocation-free.
+    pub fn coefficients(&self, position_m: [f64; 2]) -> Result<FilmCoefficients, SfdError> {
         let [x, y] = position_m;
         let e = x.hypot(y);
         let eps = e / self.clearance_m;
         if !eps.is_finite() {
             return Err(SfdError::NonFinite {
                 what: "outer-race position",
-            });
-        }
-        if !(velocity_m_s[0].is_finite() && velocity_m_s[1].is_finite()) {
-            return Err(SfdError::NonFinite {
-                what: "outer-race velocity",
             });
         }
         if eps >= 1.0 {
@@ -174,20 +166,40 @@ impl SfdTable {
         let (cos, sin) = if e > 0.0 { (x / e, y / e) } else { (1.0, 0.0) };
         let [gcr, gct, gmr, gmt, fs] = self.interpolate(eps);
         let s = (1.0 - eps * eps).sqrt();
-        let (c_rr, c_tt) = (gcr / (s * s * s), gct / (s * s * s));
-        let (m_rr, m_tt) = (gmr / s, gmt / s);
-        let v_r = velocity_m_s[0] * cos + velocity_m_s[1] * sin;
-        let v_t = -velocity_m_s[0] * sin + velocity_m_s[1] * cos;
-        let f_r = fs - c_rr * v_r;
-        let f_t = -c_tt * v_t;
-        // Λ = −R diag(M_rr, M_tt) Rᵀ.
-        let off = -(m_rr - m_tt) * cos * sin;
+        let rotate = |rr: f64, tt: f64| {
+            let off = (rr - tt) * cos * sin;
+            [
+                [rr * cos * cos + tt * sin * sin, off],
+                [off, rr * sin * sin + tt * cos * cos],
+            ]
+        };
+        Ok(FilmCoefficients {
+            damping_n_s_m: rotate(gcr / (s * s * s), gct / (s * s * s)),
+            added_mass_kg: rotate(gmr / s, gmt / s),
+            static_force_n: [fs * cos, fs * sin],
+        })
+    }
+
+    /// The force for an outer-race state in the housing's x-y frame, as the FE solver's
+    /// [`FilmSolver::force`] returns it for a full film.
+    pub fn force(
+        &self,
+        position_m: [f64; 2],
+        velocity_m_s: [f64; 2],
+    ) -> Result<SfdForce, SfdError> {
+        if !(velocity_m_s[0].is_finite() && velocity_m_s[1].is_finite()) {
+            return Err(SfdError::NonFinite {
+                what: "outer-race velocity",
+            });
+        }
+        let f = self.coefficients(position_m)?;
+        let (c, m, v) = (f.damping_n_s_m, f.added_mass_kg, velocity_m_s);
         Ok(SfdForce {
-            damping_force_n: [f_r * cos - f_t * sin, f_r * sin + f_t * cos],
-            inertia_matrix_kg: [
-                [-(m_rr * cos * cos + m_tt * sin * sin), off],
-                [off, -(m_rr * sin * sin + m_tt * cos * cos)],
+            damping_force_n: [
+                f.static_force_n[0] - (c[0][0] * v[0] + c[0][1] * v[1]),
+                f.static_force_n[1] - (c[1][0] * v[0] + c[1][1] * v[1]),
             ],
+            inertia_matrix_kg: [[-m[0][0], -m[0][1]], [-m[1][0], -m[1][1]]],
             cavitated_area_fraction: 0.0,
             solver_passes: 0,
         })

@@ -1,0 +1,147 @@
+//! The `[rt]` section: the real-time emulator's solver thread and its reduced model.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Invalid, SupportKind, positive};
+use crate::rt::fixed_step::OverrunPolicy;
+
+/// Set-up of the real-time emulator. Every key has a default, so a machine file may leave the
+/// section out.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RtConfig {
+    /// Solver step rate (the position loop of the magnetic bearings runs at this rate).
+    pub rate_hz: f64,
+    /// What the loop does after a step that ends past the next deadline.
+    pub overrun: OverrunPolicy,
+    /// Outer-race support of the emulated machine; `[drop].support` when absent.
+    pub support: Option<SupportKind>,
+    /// Fixed-interface modes kept in the reduced rotor (on top of the static correction).
+    pub kept_modes: usize,
+    /// Longest internal substep while a journal is in (or about to reach) contact.
+    pub contact_substep_s: f64,
+    /// Interval of the thermal network's update.
+    pub thermal_interval_s: f64,
+    /// Every how many steps the state goes out over shared memory.
+    pub publish_every_steps: u32,
+    /// Every how many steps the state goes to the log (timing is logged every step).
+    pub log_every_steps: u32,
+    /// Capacity of the queue to the logger thread, in records.
+    pub log_queue_capacity: usize,
+    /// SCHED_FIFO priority of the solver thread (1-99); none to stay in the default class.
+    pub fifo_priority: Option<i32>,
+    /// CPU the solver thread is pinned to; none to leave it free.
+    pub cpu: Option<usize>,
+    /// Lock the process's memory (mlockall) so the solver never page-faults.
+    pub lock_memory: bool,
+    /// Name of the shared-memory service instance (`touchdown monitor --instance`).
+    pub instance: String,
+    /// Largest torque of the spindle drive (present while mains power is).
+    pub drive_torque_n_m: f64,
+    /// Proportional gain of the drive's speed loop.
+    pub drive_gain_n_m_s: f64,
+}
+
+impl Default for RtConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 10_000.0,
+            overrun: OverrunPolicy::CatchUp,
+            support: None,
+            kept_modes: 4,
+            contact_substep_s: 10e-6,
+            thermal_interval_s: 1e-3,
+            publish_every_steps: 10,
+            log_every_steps: 10,
+            log_queue_capacity: 1 << 16,
+            fifo_priority: Some(80),
+            cpu: Some(1),
+            lock_memory: true,
+            instance: "default".to_string(),
+            drive_torque_n_m: 20.0,
+            drive_gain_n_m_s: 1.0,
+        }
+    }
+}
+
+impl RtConfig {
+    /// The solver step.
+    pub fn step_s(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+
+    pub(crate) fn validate(&self, key: &str) -> Result<(), Invalid> {
+        for (name, v) in [
+            ("rate_hz", self.rate_hz),
+            ("contact_substep_s", self.contact_substep_s),
+            ("thermal_interval_s", self.thermal_interval_s),
+        ] {
+            positive(&format!("{key}.{name}"), v)?;
+        }
+        super::non_negative(&format!("{key}.drive_torque_n_m"), self.drive_torque_n_m)?;
+        super::non_negative(&format!("{key}.drive_gain_n_m_s"), self.drive_gain_n_m_s)?;
+        if !(100.0..=100_000.0).contains(&self.rate_hz) {
+            return Err(Invalid::new(
+                format!("{key}.rate_hz"),
+                format!("{} Hz is outside 100 Hz to 100 kHz", self.rate_hz),
+            ));
+        }
+        if self.contact_substep_s > self.step_s() {
+            return Err(Invalid::new(
+                format!("{key}.contact_substep_s"),
+                format!(
+                    "{} s is longer than the step 1/rate_hz = {} s",
+                    self.contact_substep_s,
+                    self.step_s()
+                ),
+            ));
+        }
+        if self.thermal_interval_s < self.step_s() {
+            return Err(Invalid::new(
+                format!("{key}.thermal_interval_s"),
+                format!("{} s is shorter than the step", self.thermal_interval_s),
+            ));
+        }
+        if self.publish_every_steps == 0 || self.log_every_steps == 0 {
+            return Err(Invalid::new(
+                format!("{key}.publish_every_steps"),
+                "publish_every_steps and log_every_steps must be at least 1",
+            ));
+        }
+        if self.log_queue_capacity < 16 {
+            return Err(Invalid::new(
+                format!("{key}.log_queue_capacity"),
+                format!("{} records is too small (at least 16)", self.log_queue_capacity),
+            ));
+        }
+        if let Some(p) = self.fifo_priority
+            && !(1..=99).contains(&p)
+        {
+            return Err(Invalid::new(
+                format!("{key}.fifo_priority"),
+                format!("{p} is outside SCHED_FIFO's 1 to 99"),
+            ));
+        }
+        if self.instance.is_empty()
+            || !self
+                .instance
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(Invalid::new(
+                format!("{key}.instance"),
+                format!(
+                    "\"{}\" must be non-empty letters, digits, '-' or '_'",
+                    self.instance
+                ),
+            ));
+        }
+        if let OverrunPolicy::AbortAfter(0) = self.overrun {
+            return Err(Invalid::new(
+                format!("{key}.overrun.limit"),
+                "abort_after needs a limit of at least 1",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,336 @@
+//! The emulated machine as the solver thread runs it: the reduced model, the scenario's
+//! timeline, controller commands, and the records that go out (state sample, events, thermal
+//! samples). No threads, clocks or I/O here: [`Emulator::step`] is called by the fixed-step
+//! loop, and what leaves goes through the [`Outbox`] the caller provides.
+
+use serde::Serialize;
+
+use crate::config::MachineConfig;
+use crate::rt::sample::{Event, EventKind, StateSample, ThermalSample, flags};
+use crate::scenario::{self, Scenario};
+use crate::sim::drop::{BearingSample, DropEvent, DropSample, WhirlTracker};
+use crate::sim::reduced::{
+    BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel, State,
+};
+
+/// A command from the controller side (the CAN bridge, a test), applied at the next step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Enable or disable the levitation loop.
+    Levitation(bool),
+    /// Enable or disable the amplifiers.
+    Amplifiers(bool),
+    /// Enable the drive toward a speed, or disable it (`None`).
+    Drive(Option<f64>),
+    /// Cut or restore mains power (a test's or an operator's hand on the switch).
+    Mains(bool),
+}
+
+/// Where the emulator's records go. Implementations must not block or allocate.
+pub trait Outbox {
+    /// An event happened.
+    fn event(&mut self, event: Event);
+    /// The thermal network was updated.
+    fn thermal(&mut self, sample: &ThermalSample);
+}
+
+/// The figures of the drop in a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct DropReport {
+    /// When power was lost (first time), run time.
+    pub power_loss_s: Option<f64>,
+    /// First journal contact after power loss, run time.
+    pub touchdown_time_s: Option<f64>,
+    /// Largest rotor–inner-race normal force.
+    pub max_contact_force_n: f64,
+    /// Largest |journal| − clearance.
+    pub max_penetration_um: f64,
+    /// Backward whirl in the judged window (the last quarter of the time after power loss).
+    pub backward_whirl: bool,
+    /// Whirl speed over spin speed in that window.
+    pub whirl_ratio: f64,
+    /// Largest ball temperature rise.
+    pub max_ball_temp_rise_c: f64,
+    /// Spin speed at the end.
+    pub final_spin_speed_rpm: f64,
+}
+
+/// The emulated machine.
+pub struct Emulator {
+    model: ReducedModel,
+    state: State,
+    inputs: Inputs,
+    timeline: Vec<scenario::TimedEvent>,
+    next_event: usize,
+    out: Outputs,
+    sample: StateSample,
+    tracker: WhirlTracker,
+    drop_sample: DropSample,
+    drop_events: Vec<DropEvent>,
+    whirl: bool,
+    power_loss_s: Option<f64>,
+    power_good: bool,
+    steps: u64,
+}
+
+/// Errors of the emulator.
+pub type EmulatorError = ReducedError;
+
+impl Emulator {
+    /// The machine of `config` levitated at the scenario's initial speed (the drive holding it),
+    /// its timeline loaded. Builds the damper table: call before the real-time loop.
+    pub fn new(config: &MachineConfig, scenario: &Scenario) -> Result<Self, EmulatorError> {
+        let options = Options::from_config(config);
+        let model = ReducedModel::new(config, &options)?;
+        let speed_rpm = scenario
+            .initial_speed_rpm
+            .unwrap_or(config.rotor.drop_speed_rpm);
+        let speed_rad_s = speed_rpm * std::f64::consts::PI / 30.0;
+        let state = model.levitated(speed_rad_s)?;
+        let steps = (scenario.duration_s / options.step_s).round() as u64;
+        let loss = scenario.power_loss_s().unwrap_or(0.0);
+        let window_start = loss + (scenario.duration_s - loss) * 0.75;
+        let mut drop_sample = DropSample::default();
+        drop_sample.bearings = vec![BearingSample::default(); BEARINGS];
+        let mut emulator = Self {
+            model,
+            state,
+            inputs: Inputs {
+                powered: true,
+                amplifiers_enabled: true,
+                levitation_enabled: true,
+                drive_enabled: true,
+                speed_setpoint_rad_s: speed_rad_s,
+            },
+            timeline: scenario.events.clone(),
+            next_event: 0,
+            out: Outputs::default(),
+            sample: StateSample::default(),
+            tracker: WhirlTracker::new(BEARINGS, window_start),
+            drop_sample,
+            drop_events: Vec::with_capacity(2 * BEARINGS),
+            whirl: false,
+            power_loss_s: None,
+            power_good: true,
+            steps,
+        };
+        emulator.fill_sample();
+        Ok(emulator)
+    }
+
+    /// Steps the scenario lasts.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The model's step.
+    pub fn step_s(&self) -> f64 {
+        self.model.step_s()
+    }
+
+    /// The latest state sample.
+    pub fn sample(&self) -> &StateSample {
+        &self.sample
+    }
+
+    /// The model state (for tests and replay).
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Applies a command now.
+    pub fn command(&mut self, command: Command, outbox: &mut impl Outbox) {
+        let t = self.state.time_s;
+        let mut note = |kind| {
+            outbox.event(Event {
+                sim_time_s: t,
+                kind,
+                bearing: None,
+                value: None,
+            })
+        };
+        match command {
+            Command::Levitation(on) => self.inputs.levitation_enabled = on,
+            Command::Amplifiers(on) => {
+                if on != self.inputs.amplifiers_enabled {
+                    note(if on {
+                        EventKind::AmplifiersEnabled
+                    } else {
+                        EventKind::AmplifiersDisabled
+                    });
+                }
+                self.inputs.amplifiers_enabled = on;
+            }
+            Command::Drive(target) => {
+                self.inputs.drive_enabled = target.is_some();
+                if let Some(v) = target {
+                    self.inputs.speed_setpoint_rad_s = v;
+                }
+            }
+            Command::Mains(on) => {
+                if on != self.inputs.powered {
+                    note(if on {
+                        EventKind::PowerRestore
+                    } else {
+                        EventKind::PowerLoss
+                    });
+                    if !on && self.power_loss_s.is_none() {
+                        self.power_loss_s = Some(t);
+                    }
+                }
+                self.inputs.powered = on;
+            }
+        }
+    }
+
+    /// One step: the timeline's due events, the model, the observers. Allocation-free.
+    pub fn step(&mut self, outbox: &mut impl Outbox) -> Result<(), EmulatorError> {
+        let now = self.state.time_s + 0.5 * self.model.step_s();
+        while let Some(e) = self.timeline.get(self.next_event).copied() {
+            if e.at_s > now {
+                break;
+            }
+            self.next_event += 1;
+            let command = match e.kind {
+                scenario::EventKind::PowerLoss => Command::Mains(false),
+                scenario::EventKind::PowerRestore => Command::Mains(true),
+                scenario::EventKind::AmplifierTrip => Command::Amplifiers(false),
+                scenario::EventKind::AmplifierReset => Command::Amplifiers(true),
+                scenario::EventKind::SpinTo => Command::Drive(
+                    e.speed_rpm.map(|rpm| rpm * std::f64::consts::PI / 30.0),
+                ),
+            };
+            self.command(command, outbox);
+        }
+        self.model.step(&mut self.state, &self.inputs, &mut self.out)?;
+        if self.state.thermal_steps == 0 {
+            let mut t = ThermalSample {
+                sim_time_s: self.state.time_s,
+                ..ThermalSample::default()
+            };
+            for (b, bs) in self.state.bearings.iter().enumerate() {
+                t.temperatures_c[b] = bs.temperatures_c;
+            }
+            outbox.thermal(&t);
+        }
+        if self.power_good && !self.out.power_good {
+            outbox.event(Event {
+                sim_time_s: self.state.time_s,
+                kind: EventKind::PowerGoodLost,
+                bearing: None,
+                value: None,
+            });
+        }
+        self.power_good = self.out.power_good;
+        self.observe(outbox);
+        self.fill_sample();
+        Ok(())
+    }
+
+    /// The whirl tracker and its events.
+    fn observe(&mut self, outbox: &mut impl Outbox) {
+        let d = &mut self.drop_sample;
+        d.time_s = self.state.time_s;
+        d.spin_speed_rad_s = self.state.spin_speed_rad_s;
+        for (b, o) in self.out.bearings.iter().enumerate() {
+            let s = &mut d.bearings[b];
+            s.journal_xy_m = o.journal_xy_m;
+            s.penetration_m = o.penetration_m;
+            // Contact before power loss (a levitated rotor brushing) counts as well.
+            s.contact_force_n = o.peak_contact_force_n;
+            s.ball_temperature_rise_c = self.model.ball_temperature_rise_c(&self.state, b);
+        }
+        self.drop_events.clear();
+        self.tracker.push(d, &mut self.drop_events);
+        for e in &self.drop_events {
+            let (kind, bearing, force) = match *e {
+                DropEvent::FirstContact { bearing, .. } => (
+                    EventKind::FirstContact,
+                    bearing,
+                    Some(self.out.bearings[bearing].peak_contact_force_n),
+                ),
+                DropEvent::WhirlOnset { bearing, .. } => {
+                    self.whirl = true;
+                    (EventKind::WhirlOnset, bearing, None)
+                }
+            };
+            outbox.event(Event {
+                sim_time_s: self.state.time_s,
+                kind,
+                bearing: u8::try_from(bearing).ok(),
+                value: force,
+            });
+        }
+    }
+
+    fn fill_sample(&mut self) {
+        let s = &mut self.sample;
+        let st = &self.state;
+        let o = &self.out;
+        s.step = st.step;
+        s.sim_time_s = st.time_s;
+        s.spin_speed_rad_s = st.spin_speed_rad_s;
+        s.spin_angle_rad = st.spin_angle_rad;
+        s.amb_xy_m = o.amb_xy_m;
+        s.amb_force_n = o.amb_force_n;
+        s.bus_voltage_v = st.bus.voltage_v;
+        s.substeps = o.substeps;
+        let mut f = 0;
+        for b in 0..BEARINGS {
+            let ob = &o.bearings[b];
+            let j = self.model.journal_xy_m(st, b);
+            s.journal_xy_m[b] = j;
+            s.orbit_radius_m[b] = j[0].hypot(j[1]);
+            s.penetration_m[b] = s.orbit_radius_m[b] - self.model.clearance_m();
+            s.contact_force_n[b] = ob.contact_force_n;
+            s.friction_force_n[b] = ob.friction_force_n;
+            s.slip_m_s[b] = ob.slip_m_s;
+            s.inner_speed_rad_s[b] = st.bearings[b].inner_speed_rad_s;
+            s.outer_xy_m[b] = st.bearings[b].outer_xy_m;
+            s.sfd_force_n[b] = ob.sfd_force_n;
+            s.ball_temperature_rise_c[b] = self.model.ball_temperature_rise_c(st, b);
+            s.amb_current_a[b] = [st.amb[b][0].current_a, st.amb[b][1].current_a];
+            if ob.contact_force_n > 0.0 {
+                f |= if b == 0 { flags::CONTACT_A } else { flags::CONTACT_B };
+            }
+        }
+        if self.inputs.powered {
+            f |= flags::POWERED;
+        }
+        if o.power_good || st.step == 0 {
+            f |= flags::POWER_GOOD;
+        }
+        if self.inputs.amplifiers_enabled {
+            f |= flags::AMPLIFIERS_ENABLED;
+        }
+        if self.inputs.levitation_enabled {
+            f |= flags::LEVITATION_ENABLED;
+        }
+        if self.whirl {
+            f |= flags::BACKWARD_WHIRL;
+        }
+        s.flags = f;
+    }
+
+    /// The drop's figures so far.
+    pub fn report(&self) -> DropReport {
+        let summary = self.tracker.finish(&self.drop_sample, self.state.step);
+        let loss = self.power_loss_s;
+        DropReport {
+            power_loss_s: loss,
+            touchdown_time_s: summary
+                .first_contact_s
+                .iter()
+                .flatten()
+                .copied()
+                .filter(|&t| loss.is_some_and(|l| t >= l))
+                .reduce(f64::min),
+            max_contact_force_n: summary.max_contact_force_n,
+            max_penetration_um: summary.max_penetration_um,
+            backward_whirl: summary.backward_whirl,
+            whirl_ratio: summary.whirl_ratio,
+            max_ball_temp_rise_c: summary.max_ball_temp_rise_c,
+            final_spin_speed_rpm: summary.final_spin_speed_rpm,
+        }
+    }
+}

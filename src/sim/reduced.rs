@@ -1,0 +1,1276 @@
+//! The reduced real-time model of the machine (DESIGN.md, "Two models, one contract"): the
+//! high-fidelity drop of [`crate::sim::drop`] in a form that steps at kHz rates, plus the magnetic
+//! bearings that levitate the rotor until power goes.
+//!
+//! - Rotor: Craig–Bampton reduction ([`ReducedRotor`]) with the auxiliary-bearing and
+//!   magnetic-bearing nodes as boundary, gyroscopic coupling (eq. 42), unbalance, gravity, spin.
+//! - Auxiliary bearing: the inner race quasi-static, so the rotor–inner-race line contact (eq. 36)
+//!   and the quasi-static ball set ([`BallSetTable`]) act in series as one radial spring between
+//!   journal and outer race, tabulated once ([`SeriesContact`]); Hunt–Crossley damping as eq. 36.
+//!   Only the normal load deflects the ball set (the friction load it transmits does not).
+//! - Friction: the Stribeck law (eq. 39-41) on the slip of journal over inner race. Near stick its
+//!   slope makes the slip relax in well under a microsecond, so the friction force of a substep
+//!   is solved implicitly: F = F_N μ(v + h a − h F/m_slip), with m_slip the slip's effective mass
+//!   (journal, rotor spin and inner-race spin). The inner race's spin (eq. 32) then advances with
+//!   that force and its drag torque (eq. 28-31).
+//! - Outer race: fixed, on its squirrel cage, or on the cage in the damper, with the film from the
+//!   FE-built coefficient table ([`SfdTable`], eq. 9-12) and the housing contact past the film.
+//!   Its mass with the added mass is small next to the film damping and the contact stiffness,
+//!   so it advances by a linearly implicit Euler step.
+//! - Thermal network (eq. 43-48) at its own, slower rate on the mean heat of the interval.
+//! - Magnetic bearings ([`crate::model::amb`]), their bus and the spindle drive, held over a step
+//!   (the digital controller's zero-order hold).
+//!
+//! The step is `state + inputs → state + outputs`: allocation-free, deterministic, and without
+//! I/O; its scratch buffers live in the model and carry nothing between steps.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::config::{MachineConfig, SupportKind};
+use crate::model::amb::{AmbParams, AxisInput, AxisState, Bus};
+use crate::model::ball_bearing::{BallBearing, DragTorque};
+use crate::model::contact::{Stribeck, line_contact_stiffness};
+use crate::model::rotor::reduced::{ReducedRotor, ReductionError};
+use crate::model::rotor::{Dof, Rotor, dof};
+use crate::model::sfd::{FilmCoefficients, SfdError, SfdTable};
+use crate::model::thermal::{BALLS, HeatSources, LUMPS, ThermalNetwork};
+use crate::sim::drop::{
+    BearingSample, DropSample, DropSummary, WhirlTracker, levitated_full_state, thermal_network,
+};
+
+/// Bearings of each kind the reduced model has (the paper's machine: two of each).
+pub const BEARINGS: usize = 2;
+
+/// Exponent of the line contact (eq. 36).
+const LINE_EXPONENT: f64 = 10.0 / 9.0;
+
+/// Largest film eccentricity ratio the table is evaluated at; the housing contact carries the
+/// outer race beyond (as in the high-fidelity drop).
+const MAX_FILM_ECCENTRICITY: f64 = 0.95;
+
+/// ω_max·h of the free rotor's RK4 substep (RK4 is stable to 2.78).
+const FREE_STABILITY_PRODUCT: f64 = 1.0;
+
+/// Errors of building the reduced model.
+#[derive(Debug, thiserror::Error)]
+pub enum ReducedError {
+    /// The configuration lacks a section.
+    #[error("the configuration has no [{0}] section, which the real-time model needs")]
+    MissingSection(&'static str),
+    /// Not two bearings of a kind.
+    #[error("{key} lists {found} bearings; the real-time model needs exactly {BEARINGS}")]
+    BearingCount {
+        /// The key.
+        key: &'static str,
+        /// How many there are.
+        found: usize,
+    },
+    /// The reduction failed.
+    #[error("reducing the rotor: {0}")]
+    Reduction(#[from] ReductionError),
+    /// A matrix is singular.
+    #[error("the reduced rotor's {0} matrix is singular")]
+    Singular(&'static str),
+    /// The damper table could not be built.
+    #[error("squeeze film damper table: {0}")]
+    Sfd(#[from] SfdError),
+    /// The state became non-finite.
+    #[error("the real-time model's {quantity} became non-finite at t = {time_s:.6} s")]
+    NonFinite {
+        /// Which quantity (and body).
+        quantity: &'static str,
+        /// Simulated time.
+        time_s: f64,
+    },
+}
+
+/// Rotor–inner-race line contact in series with the quasi-static ball set, tabulated: the
+/// normal force for the radial overlap g = |journal − outer race| − clearance, with
+/// g(F) = (F/K_l)^0.9 + δ_balls(F) (eq. 36 and the ball set's load–deflection curve).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeriesContact {
+    step_m: f64,
+    force_n: Vec<f64>,
+    ball_deflection_m: Vec<f64>,
+}
+
+/// [`SeriesContact`] tables at evenly spaced inner-race speeds (the balls' centrifugal force
+/// softens the set as the cage speeds up), interpolated linearly in speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeriesContactSet {
+    speed_step_rad_s: f64,
+    rows: Vec<SeriesContact>,
+}
+
+impl SeriesContactSet {
+    /// Tables at `rows` speeds from 0 to `max_speed_rad_s` (held beyond).
+    pub fn new(
+        bearing: &BallBearing,
+        line_stiffness: f64,
+        max_speed_rad_s: f64,
+        rows: usize,
+    ) -> Self {
+        let rows = rows.max(2);
+        let speed_step_rad_s = max_speed_rad_s / (rows - 1) as f64;
+        let rows = (0..rows)
+            .map(|k| {
+                let balls = bearing.ball_set_table(200e-6, 101, 2, k as f64 * speed_step_rad_s);
+                SeriesContact::new(line_stiffness, &balls, 400e-6, 401)
+            })
+            .collect();
+        Self {
+            speed_step_rad_s,
+            rows,
+        }
+    }
+
+    /// The contact at overlap `g_m` with the inner race at `inner_speed_rad_s`.
+    pub fn at(&self, g_m: f64, inner_speed_rad_s: f64) -> SeriesPoint {
+        let last = self.rows.len() - 1;
+        let x = (inner_speed_rad_s.abs() / self.speed_step_rad_s).min(last as f64);
+        let k = (x as usize).min(last - 1);
+        let f = x - k as f64;
+        let (a, b) = (self.rows[k].at(g_m), self.rows[k + 1].at(g_m));
+        let mix = |p: f64, q: f64| p + (q - p) * f;
+        SeriesPoint {
+            force_n: mix(a.force_n, b.force_n),
+            stiffness_n_m: mix(a.stiffness_n_m, b.stiffness_n_m),
+            ball_deflection_m: mix(a.ball_deflection_m, b.ball_deflection_m),
+        }
+    }
+}
+
+/// The series contact at one overlap.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SeriesPoint {
+    /// Elastic normal force.
+    pub force_n: f64,
+    /// Its slope dF/dg.
+    pub stiffness_n_m: f64,
+    /// The ball set's share of the overlap (the inner race's offset from the outer race).
+    pub ball_deflection_m: f64,
+}
+
+impl SeriesContact {
+    /// Tabulates up to `max_overlap_m` at `points` overlaps by inverting g(F) (bisection on F).
+    pub fn new(
+        line_stiffness: f64,
+        balls: &crate::model::ball_bearing::BallSetTable,
+        max_overlap_m: f64,
+        points: usize,
+    ) -> Self {
+        let points = points.max(2);
+        let step_m = max_overlap_m / (points - 1) as f64;
+        // Ball deflection for a load, by bisection. At speed the balls' centrifugal force can
+        // leave the table slightly negative near zero deflection: the load reaches the inner
+        // race once the table turns positive.
+        let ball_deflection = |f: f64| {
+            let (mut lo, mut hi) = (0.0, 1e-6);
+            while balls.force_n(hi) < f.max(1e-9) {
+                hi *= 2.0;
+            }
+            for _ in 0..80 {
+                let mid = 0.5 * (lo + hi);
+                if balls.force_n(mid) < f.max(1e-9) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        };
+        let overlap = |f: f64| (f / line_stiffness).powf(0.9) + ball_deflection(f);
+        let force_n: Vec<f64> = (0..points)
+            .map(|k| {
+                let g = k as f64 * step_m;
+                if g == 0.0 {
+                    return 0.0;
+                }
+                let (mut lo, mut hi) = (0.0, 1.0);
+                while overlap(hi) < g {
+                    hi *= 2.0;
+                }
+                for _ in 0..80 {
+                    let mid = 0.5 * (lo + hi);
+                    if overlap(mid) < g {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            })
+            .collect();
+        let ball_deflection_m = force_n.iter().map(|&f| ball_deflection(f)).collect();
+        Self {
+            step_m,
+            force_n,
+            ball_deflection_m,
+        }
+    }
+
+    /// Force, slope and ball deflection at overlap `g_m` (linear between points, the last
+    /// interval's slope beyond the table, zero without overlap).
+    pub fn at(&self, g_m: f64) -> SeriesPoint {
+        if g_m <= 0.0 {
+            return SeriesPoint::default();
+        }
+        let x = g_m / self.step_m;
+        let last = self.force_n.len() - 1;
+        let k = (x as usize).min(last - 1);
+        let f = g_m / self.step_m - k as f64;
+        let slope = (self.force_n[k + 1] - self.force_n[k]) / self.step_m;
+        SeriesPoint {
+            force_n: self.force_n[k] + slope * f * self.step_m,
+            stiffness_n_m: slope,
+            ball_deflection_m: self.ball_deflection_m[k]
+                + (self.ball_deflection_m[k + 1] - self.ball_deflection_m[k]) * f,
+        }
+    }
+}
+
+/// The controller-side inputs of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inputs {
+    /// Mains power present (bus charged, drive powered).
+    pub powered: bool,
+    /// Amplifiers enabled by the controller.
+    pub amplifiers_enabled: bool,
+    /// The levitating position loop enabled.
+    pub levitation_enabled: bool,
+    /// The spindle drive enabled.
+    pub drive_enabled: bool,
+    /// The drive's speed setpoint.
+    pub speed_setpoint_rad_s: f64,
+}
+
+/// One auxiliary bearing's state.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BearingState {
+    /// Inner-race spin speed.
+    pub inner_speed_rad_s: f64,
+    /// Outer-race centre.
+    pub outer_xy_m: [f64; 2],
+    /// Outer-race velocity.
+    pub outer_v_m_s: [f64; 2],
+    /// Thermal lumps (eq. 48).
+    pub temperatures_c: [f64; LUMPS],
+    /// Heat (drag, sliding) into the network since its last update.
+    pub heat_j: [f64; 2],
+}
+
+/// The reduced model's whole state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Simulated time.
+    pub time_s: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Reduced coordinates p, then their velocities.
+    pub rotor: Vec<f64>,
+    /// Rotor spin angle, wrapped to [0, 2π).
+    pub spin_angle_rad: f64,
+    /// Rotor spin speed.
+    pub spin_speed_rad_s: f64,
+    /// Each auxiliary bearing.
+    pub bearings: [BearingState; BEARINGS],
+    /// Each magnetic bearing's x and y axis.
+    pub amb: [[AxisState; 2]; BEARINGS],
+    /// The DC bus.
+    pub bus: Bus,
+    /// Steps since the thermal network's last update.
+    pub thermal_steps: u32,
+}
+
+/// One auxiliary bearing's outputs of a step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BearingOutput {
+    /// Journal centre.
+    pub journal_xy_m: [f64; 2],
+    /// |journal| − clearance (the paper's penetration).
+    pub penetration_m: f64,
+    /// Normal force of the rotor–inner-race contact.
+    pub contact_force_n: f64,
+    /// Friction force at that contact.
+    pub friction_force_n: f64,
+    /// Largest normal force over the step's substeps.
+    pub peak_contact_force_n: f64,
+    /// Slip velocity at the start of the last substep.
+    pub slip_m_s: f64,
+    /// Damper film force F_s − C v on the outer race.
+    pub sfd_force_n: [f64; 2],
+}
+
+/// Outputs of a step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Outputs {
+    /// Each auxiliary bearing.
+    pub bearings: [BearingOutput; BEARINGS],
+    /// Journal displacement at each magnetic bearing (the sensor reading).
+    pub amb_xy_m: [[f64; 2]; BEARINGS],
+    /// Each magnetic bearing's force on the rotor.
+    pub amb_force_n: [[f64; 2]; BEARINGS],
+    /// Power-good of the bus.
+    pub power_good: bool,
+    /// Substeps taken.
+    pub substeps: u32,
+}
+
+/// Constants of one auxiliary bearing station.
+#[derive(Debug, Clone)]
+struct Station {
+    /// Reduced coordinates of the journal's x and y.
+    ix: usize,
+    iy: usize,
+    /// Inverse reduced mass, block of the journal's x and y.
+    minv_block: [[f64; 2]; 2],
+}
+
+/// Forces held over a substep.
+#[derive(Debug, Clone, Copy, Default)]
+struct Held {
+    outer_xy_m: [[f64; 2]; BEARINGS],
+    outer_v_m_s: [[f64; 2]; BEARINGS],
+    friction_coefficient: [f64; BEARINGS],
+    inner_speed_rad_s: [f64; BEARINGS],
+    amb_force_n: [[f64; 2]; BEARINGS],
+    drive_torque_n_m: f64,
+}
+
+/// The assembled reduced model.
+pub struct ReducedModel {
+    n: usize,
+    /// [M⁻¹K | M⁻¹G] (n × 2n), applied to [p; Ω ṗ].
+    minv_kg: DMatrix<f64>,
+    minv: DMatrix<f64>,
+    gravity_accel: DVector<f64>,
+    gravity_m_s2: f64,
+    /// Reduced coordinates of each magnetic bearing's x and y.
+    amb_dofs: [[usize; 2]; BEARINGS],
+    amb: AmbParams,
+    /// (M⁻¹Tᵀe_x, M⁻¹Tᵀe_y, U, phase) of each unbalance.
+    unbalances: Vec<(DVector<f64>, DVector<f64>, f64, f64)>,
+    polar_inertia_kg_m2: f64,
+    stations: [Station; BEARINGS],
+    clearance_m: f64,
+    journal_radius_m: f64,
+    bore_radius_m: f64,
+    inner_inertia_kg_m2: f64,
+    drag: DragTorque,
+    series: SeriesContactSet,
+    damping_s_m: f64,
+    friction: Stribeck,
+    support: SupportKind,
+    cage_stiffness_n_m: f64,
+    /// Outer race with the inner race and balls it carries.
+    outer_mass_kg: f64,
+    film: Option<SfdTable>,
+    fluid_inertia: bool,
+    sfd_clearance_m: f64,
+    housing_stiffness: f64,
+    thermal: ThermalNetwork,
+    thermal_every_steps: u32,
+    step_s: f64,
+    free_substeps: u32,
+    contact_substeps: u32,
+    drive_torque_n_m: f64,
+    drive_gain_n_m_s: f64,
+    transform: DMatrix<f64>,
+    /// Full-model DOF of each boundary coordinate.
+    boundary_full_dofs: Vec<usize>,
+    reduced_mass: DMatrix<f64>,
+    // Scratch of the RK4 substep (no state carried between steps).
+    y0: Vec<f64>,
+    k: [Vec<f64>; 4],
+    stage: Vec<f64>,
+    z: DVector<f64>,
+    acc: DVector<f64>,
+}
+
+/// Options of the reduced model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Outer-race support.
+    pub support: SupportKind,
+    /// The step (1/rate).
+    pub step_s: f64,
+    /// Longest substep in contact.
+    pub contact_substep_s: f64,
+    /// Kept fixed-interface modes.
+    pub kept_modes: usize,
+    /// Thermal update interval.
+    pub thermal_interval_s: f64,
+}
+
+impl Options {
+    /// The options of a configuration's `[rt]` section (support from `[rt]`, else `[drop]`, else
+    /// the squirrel cage alone).
+    pub fn from_config(config: &MachineConfig) -> Self {
+        let rt = &config.rt;
+        Self {
+            support: rt
+                .support
+                .or(config.drop.as_ref().map(|d| d.support))
+                .unwrap_or(SupportKind::Soft),
+            step_s: rt.step_s(),
+            contact_substep_s: rt.contact_substep_s,
+            kept_modes: rt.kept_modes,
+            thermal_interval_s: rt.thermal_interval_s,
+        }
+    }
+}
+
+fn two<T: Copy>(v: &[T], key: &'static str) -> Result<[T; BEARINGS], ReducedError> {
+    v.try_into().map_err(|_| ReducedError::BearingCount {
+        key,
+        found: v.len(),
+    })
+}
+
+impl ReducedModel {
+    /// Builds the model of a validated configuration (the damper table is computed here, which
+    /// takes a moment: do it before the real-time loop starts).
+    pub fn new(config: &MachineConfig, options: &Options) -> Result<Self, ReducedError> {
+        let ab = config
+            .auxiliary_bearing
+            .as_ref()
+            .ok_or(ReducedError::MissingSection("auxiliary_bearing"))?;
+        let amb = config
+            .amb
+            .as_ref()
+            .ok_or(ReducedError::MissingSection("amb"))?;
+        let rotor = Rotor::from_config(&config.rotor);
+        let ab_nodes = two(&ab.positions_m, "auxiliary_bearing.positions_m")?
+            .map(|z| rotor.nearest_node(z));
+        let amb_nodes = two(&amb.positions_m, "amb.positions_m")?.map(|z| rotor.nearest_node(z));
+        let boundary = [ab_nodes[0], ab_nodes[1], amb_nodes[0], amb_nodes[1]];
+        let red = ReducedRotor::craig_bampton(&rotor, &boundary, options.kept_modes)?;
+        let n = red.dof_count();
+        let minv = red
+            .mass
+            .clone()
+            .cholesky()
+            .ok_or(ReducedError::Singular("mass"))?
+            .inverse();
+        let mut minv_kg = DMatrix::zeros(n, 2 * n);
+        minv_kg
+            .columns_mut(0, n)
+            .copy_from(&(&minv * &red.stiffness));
+        minv_kg
+            .columns_mut(n, n)
+            .copy_from(&(&minv * &red.gyroscopic));
+        let station = |k: usize| {
+            let (ix, iy) = (red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y));
+            Station {
+                ix,
+                iy,
+                minv_block: [[minv[(ix, ix)], minv[(ix, iy)]], [minv[(iy, ix)], minv[(iy, iy)]]],
+            }
+        };
+        let amb_dofs = [2, 3].map(|k| [red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y)]);
+        let tt = red.transform.transpose();
+        let unbalances = rotor
+            .unbalances
+            .iter()
+            .map(|u| {
+                let col = |d: usize| &minv * tt.column(dof(u.node, d_of(d)));
+                (col(0), col(1), u.magnitude_kg_m, u.phase_rad)
+            })
+            .collect();
+        let bearing = BallBearing::from_config(ab);
+        let b = &ab.bearing;
+        let line_stiffness = line_contact_stiffness(b.width_m, b.young_modulus_pa, b.poisson_ratio);
+        // Up to the inner race rolling without slip on the journal at the drop speed.
+        let top_speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0
+            * (b.bore_diameter_m / 2.0 - ab.radial_clearance_m)
+            / bearing.bore_radius_m;
+        let series = SeriesContactSet::new(&bearing, line_stiffness, top_speed_rad_s, 9);
+        let film = match (options.support, &config.sfd) {
+            (SupportKind::Sfd, Some(cfg)) => Some(SfdTable::from_config(cfg)?.0),
+            (SupportKind::Sfd, None) => return Err(ReducedError::MissingSection("sfd")),
+            _ => None,
+        };
+        let thermal = thermal_network(config, ab, &bearing, options.support);
+        // The free rotor's fastest mode sets the substep out of contact.
+        let omega_max = highest_frequency_rad_s(&red.mass, &red.stiffness)?;
+        let free_substeps = ((options.step_s * omega_max / FREE_STABILITY_PRODUCT).ceil() as u32)
+            .max(1);
+        let contact_substeps = ((options.step_s / options.contact_substep_s).ceil() as u32)
+            .max(free_substeps);
+        let stations = [station(0), station(1)];
+        let state_len = 2 * n;
+        Ok(Self {
+            n,
+            gravity_accel: &minv * &red.gravity_force_n,
+            minv_kg,
+            minv,
+            gravity_m_s2: rotor.gravity_m_s2,
+            amb_dofs,
+            amb: amb.params,
+            unbalances,
+            polar_inertia_kg_m2: rotor.polar_inertia_kg_m2(),
+            stations,
+            clearance_m: ab.radial_clearance_m,
+            journal_radius_m: b.bore_diameter_m / 2.0 - ab.radial_clearance_m,
+            bore_radius_m: bearing.bore_radius_m,
+            inner_inertia_kg_m2: bearing.inner_race_inertia_kg_m2,
+            drag: bearing.drag,
+            series,
+            damping_s_m: ab.contact_damping_s_m,
+            friction: Stribeck {
+                static_friction: ab.static_friction,
+                dynamic_friction: ab.dynamic_friction,
+                steepness_s_m: ab.stribeck_steepness_s_m,
+                decay_s_m: ab.stribeck_decay_s_m,
+            },
+            support: options.support,
+            cage_stiffness_n_m: ab.support_stiffness_n_m,
+            outer_mass_kg: bearing.outer_race_mass_kg
+                + bearing.inner_race_mass_kg
+                + bearing.ball_mass_kg * bearing.ball_count as f64,
+            fluid_inertia: config.sfd.as_ref().is_some_and(|s| s.fluid_inertia),
+            film,
+            sfd_clearance_m: config
+                .sfd
+                .as_ref()
+                .map_or(f64::INFINITY, |f| f.radial_clearance_m),
+            housing_stiffness: config.sfd.as_ref().map_or(0.0, |f| {
+                line_contact_stiffness(f.length_m, b.young_modulus_pa, b.poisson_ratio)
+            }),
+            thermal,
+            thermal_every_steps: ((options.thermal_interval_s / options.step_s).round() as u32)
+                .max(1),
+            step_s: options.step_s,
+            free_substeps,
+            contact_substeps,
+            drive_torque_n_m: config.rt.drive_torque_n_m,
+            drive_gain_n_m_s: config.rt.drive_gain_n_m_s,
+            transform: red.transform.clone(),
+            boundary_full_dofs: boundary
+                .iter()
+                .flat_map(|&node| [dof(node, Dof::X), dof(node, Dof::Y)])
+                .collect(),
+            reduced_mass: red.mass.clone(),
+            y0: vec![0.0; state_len + 2],
+            k: std::array::from_fn(|_| vec![0.0; state_len + 2]),
+            stage: vec![0.0; state_len + 2],
+            z: DVector::zeros(2 * n),
+            acc: DVector::zeros(n),
+        })
+    }
+
+    /// Number of reduced rotor coordinates.
+    pub fn dof_count(&self) -> usize {
+        self.n
+    }
+
+    /// Substeps per step out of contact and in contact.
+    pub fn substeps(&self) -> (u32, u32) {
+        (self.free_substeps, self.contact_substeps)
+    }
+
+    /// The step.
+    pub fn step_s(&self) -> f64 {
+        self.step_s
+    }
+
+    /// The auxiliary bearings' radial clearance.
+    pub fn clearance_m(&self) -> f64 {
+        self.clearance_m
+    }
+
+    /// Ambient temperature of the thermal network.
+    pub fn ambient_c(&self) -> f64 {
+        self.thermal.ambient_c
+    }
+
+    /// The rotor levitated at `speed_rad_s`: its static deflection with the magnetic-bearing
+    /// nodes held at the centre, the bearings' currents carrying its weight (through the
+    /// integrators, as in steady levitation), and the geometric centre on its unbalance orbit.
+    pub fn levitated(&self, speed_rad_s: f64) -> Result<State, ReducedError> {
+        let n = self.n;
+        let held: Vec<usize> = self.amb_dofs.iter().flatten().copied().collect();
+        let free: Vec<usize> = (0..n).filter(|d| !held.contains(d)).collect();
+        let stiffness = &self.reduced_mass * self.minv_kg.columns(0, n);
+        let gravity = &self.reduced_mass * &self.gravity_accel;
+        let k_free = DMatrix::from_fn(free.len(), free.len(), |i, j| stiffness[(free[i], free[j])]);
+        let f_free = DVector::from_fn(free.len(), |i, _| gravity[free[i]]);
+        let p_free = k_free
+            .lu()
+            .solve(&f_free)
+            .ok_or(ReducedError::Singular("stiffness"))?;
+        let mut p = DVector::zeros(n);
+        for (i, &d) in free.iter().enumerate() {
+            p[d] = p_free[i];
+        }
+        // The bearing forces that hold it there: F_amb = K p − F_g at the held coordinates.
+        let holding = &stiffness * &p - &gravity;
+        let mut state = self.at_rest(speed_rad_s);
+        state.rotor[..n].copy_from_slice(p.as_slice());
+        for (a, dofs) in self.amb_dofs.iter().enumerate() {
+            for (axis, &d) in dofs.iter().enumerate() {
+                let current = holding[d] / self.amb.current_gain_n_a;
+                state.amb[a][axis] = AxisState {
+                    current_a: current,
+                    integral_m_s: -current / self.amb.ki_a_m_s.max(f64::MIN_POSITIVE),
+                    bias_deficit: 0.0,
+                };
+            }
+        }
+        self.add_unbalance_orbit(&mut state);
+        Ok(state)
+    }
+
+    /// The state of a full rotor state (q, q̇ of the high-fidelity model): the boundary
+    /// coordinates (physical) taken as they are, the modal amplitudes fitted to the rest in the
+    /// mass norm. Bearings unpowered, races at rest: the high-fidelity drop's start.
+    pub fn from_full(
+        &self,
+        full_mass: &DMatrix<f64>,
+        q: &[f64],
+        qd: &[f64],
+        spin_speed_rad_s: f64,
+    ) -> State {
+        let n = self.n;
+        let nb = 4 * BEARINGS;
+        let t_b = self.transform.columns(0, nb);
+        let t_m = self.transform.columns(nb, n - nb);
+        let normal = t_m.transpose() * full_mass * t_m;
+        let fit = |v: &[f64]| {
+            let v = DVector::from_column_slice(v);
+            let boundary = DVector::from_fn(nb, |i, _| v[self.boundary_full_dofs[i]]);
+            let rest = &v - t_b * &boundary;
+            let modal = normal
+                .clone()
+                .lu()
+                .solve(&(t_m.transpose() * full_mass * rest))
+                .unwrap_or_else(|| DVector::zeros(n - nb));
+            (boundary, modal)
+        };
+        let mut state = self.at_rest(spin_speed_rad_s);
+        for (offset, v) in [(0, q), (n, qd)] {
+            let (boundary, modal) = fit(v);
+            state.rotor[offset..offset + nb].copy_from_slice(boundary.as_slice());
+            state.rotor[offset + nb..offset + n].copy_from_slice(modal.as_slice());
+        }
+        state.bus.powered = false;
+        state.bus.voltage_v = 0.0;
+        for axis in state.amb.iter_mut().flatten() {
+            axis.bias_deficit = 1.0;
+        }
+        state
+    }
+
+    fn at_rest(&self, speed_rad_s: f64) -> State {
+        State {
+            time_s: 0.0,
+            step: 0,
+            rotor: vec![0.0; 2 * self.n],
+            spin_angle_rad: 0.0,
+            spin_speed_rad_s: speed_rad_s,
+            bearings: [BearingState {
+                temperatures_c: [self.thermal.ambient_c; LUMPS],
+                ..BearingState::default()
+            }; BEARINGS],
+            amb: [[AxisState::default(); 2]; BEARINGS],
+            bus: Bus::charged(&self.amb),
+            thermal_steps: 0,
+        }
+    }
+
+    /// A levitated rotor spins about its mass centre: the geometric centre orbits it at e = U/m.
+    fn add_unbalance_orbit(&self, state: &mut State) {
+        let mass = self.rotor_mass_kg();
+        let n = self.n;
+        let omega = state.spin_speed_rad_s;
+        for &(_, _, u, phase) in &self.unbalances {
+            let e = u / mass;
+            let (s, c) = phase.sin_cos();
+            // A rigid translation in reduced coordinates: T p = translation; boundary DOFs are
+            // physical and the static shapes of a rigid motion reproduce it.
+            for k in 0..BEARINGS * 2 {
+                let (ix, iy) = (2 * k, 2 * k + 1);
+                state.rotor[ix] -= e * c;
+                state.rotor[iy] -= e * s;
+                state.rotor[n + ix] += e * omega * s;
+                state.rotor[n + iy] -= e * omega * c;
+            }
+        }
+    }
+
+    fn rotor_mass_kg(&self) -> f64 {
+        // Mass in a rigid x translation: 1ᵀ M 1 over the x coordinates of the boundary (the
+        // static shapes carry the interior).
+        let mut one = DVector::zeros(self.n);
+        for k in 0..BEARINGS * 2 {
+            one[2 * k] = 1.0;
+        }
+        one.dot(&(&self.reduced_mass * &one))
+    }
+
+    /// Observables of a state (no side effects).
+    pub fn journal_xy_m(&self, state: &State, b: usize) -> [f64; 2] {
+        let st = &self.stations[b];
+        [state.rotor[st.ix], state.rotor[st.iy]]
+    }
+
+    /// Advances `state` by one step under `inputs`, filling `out`. Allocation-free.
+    pub fn step(
+        &mut self,
+        state: &mut State,
+        inputs: &Inputs,
+        out: &mut Outputs,
+    ) -> Result<(), ReducedError> {
+        let n = self.n;
+        let dt = self.step_s;
+        // The bus, the drive and the magnetic bearings, held over the step.
+        state.bus.powered = inputs.powered;
+        state.bus.step(&self.amb, dt);
+        let mut held = Held::default();
+        let driving = inputs.amplifiers_enabled && inputs.levitation_enabled;
+        for a in 0..BEARINGS {
+            for axis in 0..2 {
+                let d = self.amb_dofs[a][axis];
+                let input = AxisInput {
+                    position_m: state.rotor[d],
+                    velocity_m_s: state.rotor[n + d],
+                    amplifier_enabled: driving,
+                };
+                held.amb_force_n[a][axis] =
+                    self.amb
+                        .step_axis(&mut state.amb[a][axis], &input, &state.bus, 0.0, dt);
+                out.amb_xy_m[a][axis] = input.position_m;
+            }
+        }
+        out.amb_force_n = held.amb_force_n;
+        out.power_good = state.bus.power_good(&self.amb);
+        held.drive_torque_n_m = if inputs.powered && inputs.drive_enabled {
+            (self.drive_gain_n_m_s * (inputs.speed_setpoint_rad_s - state.spin_speed_rad_s))
+                .clamp(-self.drive_torque_n_m, self.drive_torque_n_m)
+        } else {
+            0.0
+        };
+        // Substeps: fine where a journal is in contact or may reach it within the step.
+        let near = (0..BEARINGS).any(|b| {
+            let (g, closing) = self.gap_and_closing(state, b);
+            g + 2.0 * closing.max(0.0) * dt > -1e-6
+        });
+        let substeps = if near {
+            self.contact_substeps
+        } else {
+            self.free_substeps
+        };
+        let h = dt / substeps as f64;
+        out.bearings = [BearingOutput::default(); BEARINGS];
+        for _ in 0..substeps {
+            self.substep(state, &mut held, h, out);
+        }
+        out.substeps = substeps;
+        state.spin_angle_rad = state.spin_angle_rad.rem_euclid(std::f64::consts::TAU);
+        state.step += 1;
+        state.time_s = state.step as f64 * dt;
+        // Thermal network at its slower rate, on the mean heat of the interval.
+        state.thermal_steps += 1;
+        if state.thermal_steps >= self.thermal_every_steps {
+            let interval = state.thermal_steps as f64 * dt;
+            for bs in &mut state.bearings {
+                let heat = HeatSources {
+                    drag_w: bs.heat_j[0] / interval,
+                    sliding_w: bs.heat_j[1] / interval,
+                };
+                let mut rate = [0.0; LUMPS];
+                self.thermal
+                    .derivative(&bs.temperatures_c, &heat, &mut rate);
+                for (t, r) in bs.temperatures_c.iter_mut().zip(rate) {
+                    *t += r * interval;
+                }
+                bs.heat_j = [0.0; 2];
+            }
+            state.thermal_steps = 0;
+        }
+        for (b, o) in out.bearings.iter_mut().enumerate() {
+            let j = self.journal_xy_m(state, b);
+            o.journal_xy_m = j;
+            o.penetration_m = j[0].hypot(j[1]) - self.clearance_m;
+        }
+        self.check_finite(state)
+    }
+
+    fn check_finite(&self, state: &State) -> Result<(), ReducedError> {
+        let bad = |quantity| {
+            Err(ReducedError::NonFinite {
+                quantity,
+                time_s: state.time_s,
+            })
+        };
+        if !state.rotor.iter().all(|v| v.is_finite()) {
+            return bad("rotor displacement or velocity");
+        }
+        if !(state.spin_speed_rad_s.is_finite() && state.spin_angle_rad.is_finite()) {
+            return bad("rotor spin");
+        }
+        for b in &state.bearings {
+            if !b.inner_speed_rad_s.is_finite() {
+                return bad("inner-race spin");
+            }
+            if !(b.outer_xy_m.iter().chain(&b.outer_v_m_s).all(|v| v.is_finite())) {
+                return bad("outer-race motion");
+            }
+            if !b.temperatures_c.iter().all(|v| v.is_finite()) {
+                return bad("bearing temperature");
+            }
+        }
+        Ok(())
+    }
+
+    /// Overlap g = |journal − outer race| − c and its closing rate.
+    fn gap_and_closing(&self, state: &State, b: usize) -> (f64, f64) {
+        let st = &self.stations[b];
+        let o = &state.bearings[b];
+        let d = [
+            state.rotor[st.ix] - o.outer_xy_m[0],
+            state.rotor[st.iy] - o.outer_xy_m[1],
+        ];
+        let v = [
+            state.rotor[self.n + st.ix] - o.outer_v_m_s[0],
+            state.rotor[self.n + st.iy] - o.outer_v_m_s[1],
+        ];
+        let r = d[0].hypot(d[1]);
+        let rate = if r > 0.0 {
+            (d[0] * v[0] + d[1] * v[1]) / r
+        } else {
+            v[0].hypot(v[1])
+        };
+        (r - self.clearance_m, rate)
+    }
+
+    /// Contact geometry and normal force at a journal position and velocity against a held
+    /// outer race: (normal force, elastic slope, unit normal).
+    fn normal_force(
+        &self,
+        j: [f64; 2],
+        vj: [f64; 2],
+        o: [f64; 2],
+        vo: [f64; 2],
+        inner_speed_rad_s: f64,
+    ) -> Contact {
+        let d = [j[0] - o[0], j[1] - o[1]];
+        let r = d[0].hypot(d[1]);
+        let g = r - self.clearance_m;
+        if g <= 0.0 || r == 0.0 {
+            return Contact::default();
+        }
+        let nrm = [d[0] / r, d[1] / r];
+        let rate = nrm[0] * (vj[0] - vo[0]) + nrm[1] * (vj[1] - vo[1]);
+        let p = self.series.at(g, inner_speed_rad_s);
+        Contact {
+            normal_n: (p.force_n * (1.0 + 1.5 * self.damping_s_m * rate)).max(0.0),
+            slope_n_m: p.stiffness_n_m,
+            radius_m: r,
+            ball_deflection_m: p.ball_deflection_m,
+            nrm,
+        }
+    }
+
+    fn substep(&mut self, state: &mut State, held: &mut Held, h: f64, out: &mut Outputs) {
+        let n = self.n;
+        for b in 0..BEARINGS {
+            held.outer_xy_m[b] = state.bearings[b].outer_xy_m;
+            held.outer_v_m_s[b] = state.bearings[b].outer_v_m_s;
+        }
+        // Friction of the substep, implicit in the slip (see the module documentation).
+        let mut friction_n = [0.0; BEARINGS];
+        let mut slip_m_s = [0.0; BEARINGS];
+        let mut drag_n_m = [0.0; BEARINGS];
+        for b in 0..BEARINGS {
+            let st = &self.stations[b];
+            let j = [state.rotor[st.ix], state.rotor[st.iy]];
+            let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
+            let omega_i = state.bearings[b].inner_speed_rad_s;
+            held.inner_speed_rad_s[b] = omega_i;
+            let c = self.normal_force(j, vj, held.outer_xy_m[b], held.outer_v_m_s[b], omega_i);
+            drag_n_m[b] = self.drag.total_n_m(omega_i, c.normal_n, 0.0);
+            held.friction_coefficient[b] = 0.0;
+            if c.normal_n <= 0.0 {
+                continue;
+            }
+            let t = [-c.nrm[1], c.nrm[0]];
+            let vo = held.outer_v_m_s[b];
+            // The inner race sits at the outer race plus the ball deflection along the normal,
+            // so it turns with the normal: of the journal's tangential speed over the outer
+            // race, the share (r − δ_balls)/r is relative to the inner race.
+            let relative = (c.radius_m - c.ball_deflection_m) / c.radius_m;
+            let slip = relative * (t[0] * (vj[0] - vo[0]) + t[1] * (vj[1] - vo[1]))
+                + state.spin_speed_rad_s * self.journal_radius_m
+                - omega_i * self.bore_radius_m;
+            let mb = &st.minv_block;
+            let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
+                + t[1] * (mb[1][0] * t[0] + mb[1][1] * t[1]);
+            let inv_slip_mass = inv_lateral
+                + self.journal_radius_m.powi(2) / self.polar_inertia_kg_m2
+                + self.bore_radius_m.powi(2) / self.inner_inertia_kg_m2;
+            let free_accel = self.journal_radius_m * held.drive_torque_n_m
+                / self.polar_inertia_kg_m2
+                - self.bore_radius_m * drag_n_m[b] / self.inner_inertia_kg_m2;
+            let f = implicit_friction_n(
+                &self.friction,
+                c.normal_n,
+                slip + h * free_accel,
+                h * inv_slip_mass,
+            );
+            held.friction_coefficient[b] = f / c.normal_n;
+            friction_n[b] = f;
+            slip_m_s[b] = slip;
+        }
+        // The rotor by RK4 against the held outer races, friction coefficients and bearing
+        // forces.
+        let len = 2 * n + 2;
+        self.y0[..2 * n].copy_from_slice(&state.rotor);
+        self.y0[2 * n] = state.spin_angle_rad;
+        self.y0[2 * n + 1] = state.spin_speed_rad_s;
+        let weights = [0.5, 0.5, 1.0];
+        let stage_time = [0.0, 0.5 * h, 0.5 * h, h];
+        self.stage.copy_from_slice(&self.y0);
+        for s in 0..4 {
+            let mut k = std::mem::take(&mut self.k[s]);
+            self.rotor_derivative(held, stage_time[s], &mut k);
+            if s < 3 {
+                for i in 0..len {
+                    self.stage[i] = self.y0[i] + weights[s] * h * k[i];
+                }
+            }
+            self.k[s] = k;
+        }
+        for i in 0..len {
+            self.y0[i] += h / 6.0
+                * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+        }
+        state.rotor.copy_from_slice(&self.y0[..2 * n]);
+        state.spin_angle_rad = self.y0[2 * n];
+        state.spin_speed_rad_s = self.y0[2 * n + 1];
+        // Inner-race spins, heat, and the outer races (linearly implicit) against the new
+        // journal positions.
+        for b in 0..BEARINGS {
+            let bs = &mut state.bearings[b];
+            bs.inner_speed_rad_s +=
+                h * (self.bore_radius_m * friction_n[b] + drag_n_m[b]) / self.inner_inertia_kg_m2;
+            bs.heat_j[0] += -drag_n_m[b] * bs.inner_speed_rad_s * h;
+            bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
+        }
+        for b in 0..BEARINGS {
+            let sfd = self.advance_outer(state, held, b, h);
+            let o = &mut out.bearings[b];
+            let st = &self.stations[b];
+            let j = [state.rotor[st.ix], state.rotor[st.iy]];
+            let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
+            let c = self.normal_force(
+                j,
+                vj,
+                state.bearings[b].outer_xy_m,
+                state.bearings[b].outer_v_m_s,
+                state.bearings[b].inner_speed_rad_s,
+            );
+            o.contact_force_n = c.normal_n;
+            o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
+            o.friction_force_n = held.friction_coefficient[b] * c.normal_n;
+            o.slip_m_s = slip_m_s[b];
+            o.sfd_force_n = sfd;
+        }
+    }
+
+    /// d/dt of [p, ṗ, θ, Ω] at `self.stage`, `tau_s` into the substep (the outer races moving on
+    /// at their velocity from its start).
+    fn rotor_derivative(&mut self, held: &Held, tau_s: f64, dy: &mut [f64]) {
+        let n = self.n;
+        let y = &self.stage;
+        let omega = y[2 * n + 1];
+        self.z.as_mut_slice()[..n].copy_from_slice(&y[..n]);
+        for i in 0..n {
+            self.z[n + i] = omega * y[n + i];
+        }
+        self.acc.copy_from(&self.gravity_accel);
+        self.acc.gemv(-1.0, &self.minv_kg, &self.z, 1.0);
+        let mut torque = held.drive_torque_n_m;
+        for b in 0..BEARINGS {
+            let st = &self.stations[b];
+            let (o, vo) = (held.outer_xy_m[b], held.outer_v_m_s[b]);
+            let c = self.normal_force(
+                [y[st.ix], y[st.iy]],
+                [y[n + st.ix], y[n + st.iy]],
+                [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]],
+                vo,
+                held.inner_speed_rad_s[b],
+            );
+            if c.normal_n <= 0.0 {
+                continue;
+            }
+            let friction = held.friction_coefficient[b] * c.normal_n;
+            let t = [-c.nrm[1], c.nrm[0]];
+            let f = [
+                -c.normal_n * c.nrm[0] - friction * t[0],
+                -c.normal_n * c.nrm[1] - friction * t[1],
+            ];
+            self.acc.axpy(f[0], &self.minv.column(st.ix), 1.0);
+            self.acc.axpy(f[1], &self.minv.column(st.iy), 1.0);
+            torque -= self.journal_radius_m * friction;
+        }
+        for a in 0..BEARINGS {
+            for axis in 0..2 {
+                self.acc.axpy(
+                    held.amb_force_n[a][axis],
+                    &self.minv.column(self.amb_dofs[a][axis]),
+                    1.0,
+                );
+            }
+        }
+        let spin_accel = torque / self.polar_inertia_kg_m2;
+        let theta = y[2 * n];
+        for (cx, cy, u, phase) in &self.unbalances {
+            let (s, c) = (theta + phase).sin_cos();
+            let fx = u * (omega * omega * c - spin_accel * s);
+            let fy = u * (omega * omega * s + spin_accel * c);
+            self.acc.axpy(fx, cx, 1.0);
+            self.acc.axpy(fy, cy, 1.0);
+        }
+        dy[..n].copy_from_slice(&y[n..2 * n]);
+        dy[n..2 * n].copy_from_slice(self.acc.as_slice());
+        dy[2 * n] = omega;
+        dy[2 * n + 1] = spin_accel;
+    }
+
+    /// One linearly implicit step of an outer race, with K the cage, contact and housing
+    /// stiffnesses. Returns the film force.
+    fn advance_outer(&self, state: &mut State, held: &Held, b: usize, h: f64) -> [f64; 2] {
+        if self.support == SupportKind::Fixed {
+            return [0.0; 2];
+        }
+        let n = self.n;
+        let st = &self.stations[b];
+        let bs = state.bearings[b];
+        let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
+        let j = [state.rotor[st.ix], state.rotor[st.iy]];
+        let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
+        let c = self.normal_force(j, vj, x, v, bs.inner_speed_rad_s);
+        let m = self.outer_mass_kg;
+        let mut mass = [[m, 0.0], [0.0, m]];
+        let mut damping = [[0.0; 2]; 2];
+        let k_cage = self.cage_stiffness_n_m;
+        let mut stiff = [[k_cage, 0.0], [0.0, k_cage]];
+        // The journal pushes the outer race along the normal, and drags it by friction.
+        let friction = held.friction_coefficient[b] * c.normal_n;
+        let t = [-c.nrm[1], c.nrm[0]];
+        let mut force = [
+            c.normal_n * c.nrm[0] + friction * t[0] - k_cage * x[0],
+            c.normal_n * c.nrm[1] + friction * t[1] - k_cage * x[1] - m * self.gravity_m_s2,
+        ];
+        if c.normal_n > 0.0 {
+            add_radial_stiffness(&mut stiff, c.nrm, c.slope_n_m, c.normal_n / c.radius_m);
+        }
+        let mut film_force = [0.0; 2];
+        if let Some(table) = &self.film {
+            let r = x[0].hypot(x[1]);
+            let limit = MAX_FILM_ECCENTRICITY * self.sfd_clearance_m;
+            let scale = if r > limit { limit / r } else { 1.0 };
+            let coefficients = table
+                .coefficients([x[0] * scale, x[1] * scale])
+                .unwrap_or(FilmCoefficients::default());
+            damping = coefficients.damping_n_s_m;
+            if self.fluid_inertia {
+                for (row, added) in mass.iter_mut().zip(coefficients.added_mass_kg) {
+                    row[0] += added[0];
+                    row[1] += added[1];
+                }
+            }
+            for k in 0..2 {
+                force[k] += coefficients.static_force_n[k];
+            }
+            // The race meets the housing past the film (steel line contact, eq. 36).
+            let pen = r - self.sfd_clearance_m;
+            if pen > 0.0 {
+                let nrm = [x[0] / r, x[1] / r];
+                let rate = nrm[0] * v[0] + nrm[1] * v[1];
+                let elastic = self.housing_stiffness * pen.powf(LINE_EXPONENT);
+                let f = (elastic * (1.0 + 1.5 * self.damping_s_m * rate)).max(0.0);
+                force[0] -= f * nrm[0];
+                force[1] -= f * nrm[1];
+                let slope = LINE_EXPONENT * elastic / pen;
+                add_radial_stiffness(&mut stiff, nrm, slope, f / r);
+            }
+            film_force = coefficients.static_force_n;
+        }
+        // Springs by the trapezoidal rule (x' − x = h (v + v')/2, no numerical damping of the
+        // race's oscillation on its cage), the film damping implicit:
+        // (M + hC + h²K/2) v' = M v + h F(x) − h²K v/2.
+        let mut a = [[0.0; 2]; 2];
+        let mut rhs = [0.0; 2];
+        for i in 0..2 {
+            for k in 0..2 {
+                a[i][k] = mass[i][k] + h * damping[i][k] + 0.5 * h * h * stiff[i][k];
+            }
+            rhs[i] = mass[i][0] * v[0] + mass[i][1] * v[1] + h * force[i]
+                - 0.5 * h * h * (stiff[i][0] * v[0] + stiff[i][1] * v[1]);
+        }
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let v_new = [
+            (a[1][1] * rhs[0] - a[0][1] * rhs[1]) / det,
+            (a[0][0] * rhs[1] - a[1][0] * rhs[0]) / det,
+        ];
+        let bs = &mut state.bearings[b];
+        bs.outer_v_m_s = v_new;
+        bs.outer_xy_m = [
+            x[0] + 0.5 * h * (v[0] + v_new[0]),
+            x[1] + 0.5 * h * (v[1] + v_new[1]),
+        ];
+        for (k, f) in film_force.iter_mut().enumerate() {
+            *f -= damping[k][0] * v_new[0] + damping[k][1] * v_new[1];
+        }
+        film_force
+    }
+
+    /// Rotor spin's polar inertia.
+    pub fn polar_inertia_kg_m2(&self) -> f64 {
+        self.polar_inertia_kg_m2
+    }
+
+    /// Ball temperature over ambient of bearing `b`.
+    pub fn ball_temperature_rise_c(&self, state: &State, b: usize) -> f64 {
+        state.bearings[b].temperatures_c[BALLS] - self.thermal.ambient_c
+    }
+}
+
+/// Normal contact at a substep.
+#[derive(Debug, Clone, Copy, Default)]
+struct Contact {
+    normal_n: f64,
+    slope_n_m: f64,
+    radius_m: f64,
+    ball_deflection_m: f64,
+    nrm: [f64; 2],
+}
+
+/// Adds the stiffness of a central force f(r) along n: k_r n nᵀ + (f/r)(I − n nᵀ).
+fn add_radial_stiffness(stiff: &mut [[f64; 2]; 2], nrm: [f64; 2], radial: f64, tangential: f64) {
+    for i in 0..2 {
+        for k in 0..2 {
+            let nn = nrm[i] * nrm[k];
+            let id = if i == k { 1.0 } else { 0.0 };
+            stiff[i][k] += radial * nn + tangential.max(0.0) * (id - nn);
+        }
+    }
+}
+
+/// Solves F = F_N μ(v₀ − c F) for the friction force (c = h/m_slip ≥ 0): F − F_N μ(v₀ − c F)
+/// rises monotonically where μ' ≥ 0 and, for the paper's decay, wherever c F_N |μ'| < 1, so a
+/// safeguarded Newton iteration in the bracket [−μ_s F_N, μ_s F_N] converges.
+fn implicit_friction_n(law: &Stribeck, normal_n: f64, v0_m_s: f64, compliance_s_kg: f64) -> f64 {
+    let bound = law.static_friction * normal_n;
+    let (mut lo, mut hi) = (-bound, bound);
+    let mut f = (normal_n * law.coefficient(v0_m_s)).clamp(lo, hi);
+    for _ in 0..30 {
+        let v = v0_m_s - compliance_s_kg * f;
+        let residual = f - normal_n * law.coefficient(v);
+        if residual > 0.0 {
+            hi = f;
+        } else {
+            lo = f;
+        }
+        let slope = 1.0 + normal_n * compliance_s_kg * stribeck_slope(law, v);
+        let mut next = f - residual / slope;
+        if !(next > lo && next < hi) || slope <= 0.0 {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - f).abs() <= 1e-9 * bound.max(1e-12) {
+            return next;
+        }
+        f = next;
+    }
+    f
+}
+
+/// dμ/dv of eq. 39.
+fn stribeck_slope(law: &Stribeck, v: f64) -> f64 {
+    let (mus, mud) = (law.static_friction, law.dynamic_friction);
+    let (e, d) = (law.steepness_s_m, law.decay_s_m);
+    let shape = (mus - mud) / (1.0 + d * v.abs()) + mud;
+    let shape_slope = -(mus - mud) * d * v.signum() / (1.0 + d * v.abs()).powi(2);
+    (2.0 / std::f64::consts::PI) * (e / (1.0 + e * e * v * v) * shape + (e * v).atan() * shape_slope)
+}
+
+fn d_of(k: usize) -> Dof {
+    if k == 0 { Dof::X } else { Dof::Y }
+}
+
+/// Largest natural frequency of (M, K), through the Cholesky factor of M.
+fn highest_frequency_rad_s(m: &DMatrix<f64>, k: &DMatrix<f64>) -> Result<f64, ReducedError> {
+    let l = m
+        .clone()
+        .cholesky()
+        .ok_or(ReducedError::Singular("mass"))?
+        .l();
+    let l_inv = l.try_inverse().ok_or(ReducedError::Singular("mass"))?;
+    let a = &l_inv * k * l_inv.transpose();
+    let a = (&a + a.transpose()) * 0.5;
+    let top = a.symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
+    Ok(top.sqrt())
+}
+
+/// The high-fidelity drop's case run through the reduced model: the same machine, support and
+/// start (the levitated rotor released at power loss, bearings unpowered), judged by the same
+/// [`WhirlTracker`] on every step.
+pub fn drop_summary(
+    config: &MachineConfig,
+    drop: &crate::config::DropConfig,
+) -> Result<(DropSummary, ReducedRun), ReducedError> {
+    let mut options = Options::from_config(config);
+    options.support = drop.support;
+    let mut model = ReducedModel::new(config, &options)?;
+    let rotor = Rotor::from_config(&config.rotor);
+    let (q, qd) = levitated_full_state(config, drop, &rotor)
+        .map_err(|_| ReducedError::Singular("levitated rotor's stiffness"))?;
+    let mut state = model.from_full(
+        &rotor.mass,
+        &q,
+        &qd,
+        config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0,
+    );
+    let inputs = Inputs {
+        powered: false,
+        amplifiers_enabled: false,
+        levitation_enabled: false,
+        drive_enabled: false,
+        speed_setpoint_rad_s: 0.0,
+    };
+    let steps = (drop.duration_s / model.step_s()).round() as u64;
+    let mut tracker = WhirlTracker::new(BEARINGS, drop.duration_s * (1.0 - drop.whirl_window_fraction));
+    let mut sample = DropSample::default();
+    sample.bearings = vec![BearingSample::default(); BEARINGS];
+    let mut events = Vec::with_capacity(8);
+    let mut out = Outputs::default();
+    let mut run = ReducedRun::default();
+    for _ in 0..steps {
+        model.step(&mut state, &inputs, &mut out)?;
+        run.substeps += u64::from(out.substeps);
+        sample.time_s = state.time_s;
+        sample.spin_speed_rad_s = state.spin_speed_rad_s;
+        for (b, o) in out.bearings.iter().enumerate() {
+            let s = &mut sample.bearings[b];
+            s.journal_xy_m = o.journal_xy_m;
+            s.penetration_m = o.penetration_m;
+            s.contact_force_n = o.peak_contact_force_n;
+            s.ball_temperature_rise_c = model.ball_temperature_rise_c(&state, b);
+        }
+        events.clear();
+        tracker.push(&sample, &mut events);
+    }
+    run.steps = steps;
+    Ok((tracker.finish(&sample, steps), run))
+}
+
+/// Counts of a reduced run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct ReducedRun {
+    /// Steps.
+    pub steps: u64,
+    /// Substeps over all steps.
+    pub substeps: u64,
+}
