@@ -1,11 +1,13 @@
 //! Run logs: MCAP files that Foxglove and the Python `mcap` package open.
 //!
 //! Messages are JSON with a JSON Schema per channel (`jsonschema` schema encoding, `json`
-//! message encoding), log time = simulated time since power loss in nanoseconds. Chunks are
-//! zstd-compressed and bounded, so a killed run loses at most its last chunk.
+//! message encoding), log time = simulated time in nanoseconds (since power loss for a drop,
+//! since the start for a real-time run; its `/rt/timing` uses the step deadlines instead).
+//! Chunks are zstd-compressed and bounded, so a killed run loses at most its last chunk.
 
 pub mod drop_log;
 pub mod read;
+pub mod run_log;
 
 use std::path::PathBuf;
 
@@ -41,6 +43,12 @@ pub enum LogError {
         log_time_ns: u64,
         /// Why it is rejected.
         reason: String,
+    },
+    /// The logger thread could not be started.
+    #[error("cannot start the logger thread: {cause}")]
+    Thread {
+        /// What the OS said.
+        cause: std::io::Error,
     },
 }
 

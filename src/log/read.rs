@@ -13,16 +13,27 @@ pub struct LoggedMessage {
     pub value: serde_json::Value,
 }
 
-/// All messages of the given topics, in file order, keyed by topic.
-pub fn read_topics(
+/// One message as stored: log time, sequence number and the encoded bytes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawMessage {
+    /// Log time in nanoseconds.
+    pub log_time_ns: u64,
+    /// Sequence number on its channel.
+    pub sequence: u32,
+    /// The message bytes.
+    pub data: Vec<u8>,
+}
+
+/// All messages of the given topics as stored, in file order, keyed by topic.
+pub fn read_raw_topics(
     path: &Path,
     topics: &[&str],
-) -> Result<std::collections::BTreeMap<String, Vec<LoggedMessage>>, LogError> {
+) -> Result<std::collections::BTreeMap<String, Vec<RawMessage>>, LogError> {
     let bytes = std::fs::read(path).map_err(|cause| LogError::Io {
         path: path.to_path_buf(),
         cause,
     })?;
-    let mut out: std::collections::BTreeMap<String, Vec<LoggedMessage>> =
+    let mut out: std::collections::BTreeMap<String, Vec<RawMessage>> =
         topics.iter().map(|t| (t.to_string(), Vec::new())).collect();
     let stream = mcap::MessageStream::new(&bytes).map_err(|cause| LogError::Mcap {
         path: path.to_path_buf(),
@@ -36,19 +47,43 @@ pub fn read_topics(
         let Some(list) = out.get_mut(&message.channel.topic) else {
             continue;
         };
-        let value = serde_json::from_slice(&message.data).map_err(|e| LogError::BadMessage {
-            path: path.to_path_buf(),
-            topic: message.channel.topic.clone(),
+        list.push(RawMessage {
+            log_time_ns: message.log_time,
             sequence: message.sequence,
-            log_time_ns: message.log_time,
-            reason: e.to_string(),
-        })?;
-        list.push(LoggedMessage {
-            log_time_ns: message.log_time,
-            value,
+            data: message.data.into_owned(),
         });
     }
     Ok(out)
+}
+
+/// All messages of the given topics, in file order, keyed by topic.
+pub fn read_topics(
+    path: &Path,
+    topics: &[&str],
+) -> Result<std::collections::BTreeMap<String, Vec<LoggedMessage>>, LogError> {
+    read_raw_topics(path, topics)?
+        .into_iter()
+        .map(|(topic, raw)| {
+            let parsed = raw
+                .into_iter()
+                .map(|m| {
+                    let value =
+                        serde_json::from_slice(&m.data).map_err(|e| LogError::BadMessage {
+                            path: path.to_path_buf(),
+                            topic: topic.clone(),
+                            sequence: m.sequence,
+                            log_time_ns: m.log_time_ns,
+                            reason: e.to_string(),
+                        })?;
+                    Ok(LoggedMessage {
+                        log_time_ns: m.log_time_ns,
+                        value,
+                    })
+                })
+                .collect::<Result<Vec<_>, LogError>>()?;
+            Ok((topic, parsed))
+        })
+        .collect()
 }
 
 /// A metadata record's map, by record name (the first with that name).

@@ -1,8 +1,11 @@
 //! The real-time edge: clocks, the fixed-step loop with absolute deadlines and explicit overrun
-//! policies, and allocation-free timing statistics. The loop is generic over [`clock::Clock`],
-//! so tests and replay run it in virtual time and benches run it on the wall clock.
+//! policies, allocation-free timing statistics, the real-time set-up of the solver thread and
+//! the stop request of SIGINT/SIGTERM. The loop is generic over [`clock::Clock`], so tests and
+//! replay run it in virtual time and benches run it on the wall clock.
 
 pub mod clock;
 pub mod fixed_step;
 pub mod sample;
+pub mod signal;
+pub mod thread;
 pub mod timing;

@@ -1,0 +1,273 @@
+//! Real-time set-up of the solver thread: SCHED_FIFO priority, locked memory and CPU pinning.
+//! Each is best effort: what the OS refuses (EPERM without root or CAP_SYS_NICE) is reported
+//! with a warning and the run goes on without it.
+
+use std::io;
+
+/// The real-time set-up the run asks for.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RealtimeRequest {
+    /// SCHED_FIFO priority (1..=99 on Linux) of the calling thread; `None` keeps its scheduler.
+    pub fifo_priority: Option<i32>,
+    /// Lock all current and future memory of the process (`mlockall`) and prefault the
+    /// calling thread's stack.
+    pub lock_memory: bool,
+    /// Pin the calling thread to this CPU.
+    pub cpu: Option<usize>,
+}
+
+/// What became of one part of a [`RealtimeRequest`].
+#[derive(Debug)]
+pub enum Outcome {
+    /// Not asked for.
+    NotRequested,
+    /// Done.
+    Applied,
+    /// Refused: the OS error (or the rejected argument).
+    Failed(io::Error),
+}
+
+/// What [`apply`] did.
+#[derive(Debug)]
+pub struct RealtimeReport {
+    /// The request.
+    pub request: RealtimeRequest,
+    /// SCHED_FIFO priority.
+    pub fifo: Outcome,
+    /// `mlockall(MCL_CURRENT | MCL_FUTURE)`.
+    pub mlock: Outcome,
+    /// CPU affinity.
+    pub affinity: Outcome,
+}
+
+/// Stack the solver thread may use, touched once by [`prefault_stack`].
+pub const PREFAULT_STACK_BYTES: usize = 256 * 1024;
+
+impl RealtimeReport {
+    /// One warning per refused part, saying what the run does instead.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if let (Outcome::Failed(e), Some(p)) = (&self.fifo, self.request.fifo_priority) {
+            out.push(format!(
+                "warning: SCHED_FIFO priority {p} not applied: {e}; the solver thread keeps the \
+                 default scheduler and its timing will suffer (run as root, or grant CAP_SYS_NICE \
+                 or an rtprio limit)"
+            ));
+        }
+        if let Outcome::Failed(e) = &self.mlock {
+            out.push(format!(
+                "warning: memory not locked (mlockall): {e}; page faults may delay steps (run as \
+                 root, or raise the memlock limit)"
+            ));
+        }
+        if let (Outcome::Failed(e), Some(cpu)) = (&self.affinity, self.request.cpu) {
+            out.push(format!(
+                "warning: solver thread not pinned to CPU {cpu}: {e}; it may run on any CPU"
+            ));
+        }
+        out
+    }
+}
+
+/// Applies `request` to the calling thread (memory locking is process-wide): locks memory and
+/// prefaults the stack, pins the thread, then raises its priority. Never fails: each part's
+/// outcome is in the report.
+pub fn apply(request: &RealtimeRequest) -> RealtimeReport {
+    let mlock = if request.lock_memory {
+        let outcome = lock_memory();
+        if matches!(outcome, Outcome::Applied) {
+            prefault_stack();
+        }
+        outcome
+    } else {
+        Outcome::NotRequested
+    };
+    RealtimeReport {
+        request: *request,
+        mlock,
+        affinity: request.cpu.map_or(Outcome::NotRequested, pin_to_cpu),
+        fifo: request
+            .fifo_priority
+            .map_or(Outcome::NotRequested, set_fifo_priority),
+    }
+}
+
+/// Touches [`PREFAULT_STACK_BYTES`] of the calling thread's stack, so that its pages are mapped
+/// (and, after `mlockall`, locked) before the loop starts instead of faulting in it.
+#[inline(never)]
+pub fn prefault_stack() {
+    let mut stack = [0u8; PREFAULT_STACK_BYTES];
+    std::hint::black_box(&mut stack);
+}
+
+/// An error code returned by a pthread function (they return it instead of setting errno).
+fn from_code(code: libc::c_int) -> Outcome {
+    if code == 0 {
+        Outcome::Applied
+    } else {
+        Outcome::Failed(io::Error::from_raw_os_error(code))
+    }
+}
+
+fn lock_memory() -> Outcome {
+    // SAFETY: mlockall takes flags only.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+        Outcome::Applied
+    } else {
+        Outcome::Failed(io::Error::last_os_error())
+    }
+}
+
+fn pin_to_cpu(cpu: usize) -> Outcome {
+    let limit = libc::CPU_SETSIZE as usize;
+    if cpu >= limit {
+        return Outcome::Failed(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("CPU {cpu} is beyond the {limit} CPUs a cpu_set_t holds"),
+        ));
+    }
+    // SAFETY: a zeroed cpu_set_t is the empty set; `cpu` is within it; the set outlives the call.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        from_code(libc::pthread_setaffinity_np(
+            libc::pthread_self(),
+            std::mem::size_of::<libc::cpu_set_t>(),
+            &set,
+        ))
+    }
+}
+
+fn set_fifo_priority(priority: i32) -> Outcome {
+    // SAFETY: these take and return plain integers.
+    let (min, max) = unsafe {
+        (
+            libc::sched_get_priority_min(libc::SCHED_FIFO),
+            libc::sched_get_priority_max(libc::SCHED_FIFO),
+        )
+    };
+    if !(min..=max).contains(&priority) {
+        return Outcome::Failed(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("priority {priority} is outside SCHED_FIFO's {min}..={max}"),
+        ));
+    }
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` outlives the call; the thread is the caller.
+    from_code(unsafe {
+        libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nothing_requested_is_not_requested() {
+        let report = apply(&RealtimeRequest::default());
+        assert!(matches!(report.fifo, Outcome::NotRequested));
+        assert!(matches!(report.mlock, Outcome::NotRequested));
+        assert!(matches!(report.affinity, Outcome::NotRequested));
+        assert!(report.warnings().is_empty());
+    }
+
+    /// As root SCHED_FIFO is granted; otherwise the OS refuses with EPERM and the report says so.
+    #[test]
+    fn fifo_priority_applied_as_root_refused_otherwise() {
+        let request = RealtimeRequest {
+            fifo_priority: Some(10),
+            ..RealtimeRequest::default()
+        };
+        let (report, policy, priority) = std::thread::spawn(move || {
+            let report = apply(&request);
+            let mut param = libc::sched_param { sched_priority: 0 };
+            let mut policy = 0;
+            // SAFETY: both out-pointers outlive the call.
+            let code = unsafe {
+                libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param)
+            };
+            assert_eq!(code, 0);
+            (report, policy, param.sched_priority)
+        })
+        .join()
+        .expect("the thread runs");
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } == 0 {
+            assert!(matches!(report.fifo, Outcome::Applied), "{report:?}");
+            assert_eq!((policy, priority), (libc::SCHED_FIFO, 10));
+            assert!(report.warnings().is_empty());
+        } else {
+            match &report.fifo {
+                Outcome::Failed(e) => assert_eq!(e.raw_os_error(), Some(libc::EPERM), "{e}"),
+                other => panic!("expected EPERM, got {other:?}"),
+            }
+            assert_eq!(policy, libc::SCHED_OTHER);
+            let warnings = report.warnings();
+            assert!(
+                warnings[0].contains("SCHED_FIFO priority 10 not applied"),
+                "{warnings:?}"
+            );
+        }
+    }
+
+    /// Any thread may pin itself to a CPU it is allowed to run on.
+    #[test]
+    fn pinning_to_an_allowed_cpu_applies() {
+        let (outcome, allowed) = std::thread::spawn(|| {
+            // SAFETY: a zeroed cpu_set_t is valid; the out-pointer outlives the calls.
+            let cpu = unsafe {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                let size = std::mem::size_of::<libc::cpu_set_t>();
+                assert_eq!(libc::sched_getaffinity(0, size, &mut set), 0);
+                (0..libc::CPU_SETSIZE as usize)
+                    .find(|&c| libc::CPU_ISSET(c, &set))
+                    .expect("some CPU is allowed")
+            };
+            let outcome = pin_to_cpu(cpu);
+            // SAFETY: as above.
+            let allowed = unsafe {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                let size = std::mem::size_of::<libc::cpu_set_t>();
+                assert_eq!(libc::sched_getaffinity(0, size, &mut set), 0);
+                libc::CPU_COUNT(&set)
+            };
+            (outcome, allowed)
+        })
+        .join()
+        .expect("the thread runs");
+        assert!(matches!(outcome, Outcome::Applied), "{outcome:?}");
+        assert_eq!(allowed, 1);
+    }
+
+    #[test]
+    fn out_of_range_priority_and_cpu_are_rejected_before_the_os() {
+        let report = apply(&RealtimeRequest {
+            fifo_priority: Some(1000),
+            cpu: Some(1 << 20),
+            lock_memory: false,
+        });
+        for outcome in [&report.fifo, &report.affinity] {
+            match outcome {
+                Outcome::Failed(e) => assert_eq!(e.kind(), io::ErrorKind::InvalidInput),
+                other => panic!("expected a rejection, got {other:?}"),
+            }
+        }
+        let warnings = report.warnings();
+        assert_eq!(warnings.len(), 2, "{warnings:?}");
+        assert!(
+            warnings[0].contains("priority 1000 is outside"),
+            "{warnings:?}"
+        );
+        assert!(warnings[1].contains("CPU 1048576"), "{warnings:?}");
+    }
+
+    #[test]
+    fn prefaulting_the_stack_returns() {
+        std::thread::spawn(prefault_stack)
+            .join()
+            .expect("256 KiB fit a 2 MiB thread stack");
+    }
+}
