@@ -4,6 +4,7 @@
 
 mod drop;
 mod modal;
+mod monitor;
 mod plot;
 mod sfd;
 mod study;
@@ -42,6 +43,8 @@ pub enum Command {
     /// The paper's design studies: supports, damper clearance, fluid inertia; cases in parallel.
     #[command(allow_negative_numbers = true)]
     Study(study::StudyArgs),
+    /// A running emulator's state, live, from another process over shared memory.
+    Monitor(monitor::MonitorArgs),
 }
 
 /// Everything a command can fail with.
@@ -73,6 +76,9 @@ pub enum CliError {
     /// A plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] crate::plot::PlotError),
+    /// The shared-memory transport failed, or nothing arrived on it.
+    #[error(transparent)]
+    Shm(#[from] crate::rt::shm::ShmError),
     /// Writing output failed.
     #[error("cannot write {path}: {cause}")]
     Write {
@@ -89,11 +95,16 @@ impl CliError {
         match self {
             CliError::Config(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
+            CliError::Shm(
+                crate::rt::shm::ShmError::InvalidInstance { .. }
+                | crate::rt::shm::ShmError::InvalidPrefix { .. },
+            ) => 2,
             CliError::Modal(_)
             | CliError::Drop(_)
             | CliError::Log(_)
             | CliError::Sfd(_)
             | CliError::Plot(_)
+            | CliError::Shm(_)
             | CliError::Write { .. } => 1,
         }
     }
@@ -107,6 +118,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Plot(args) => plot::run(&args),
         Command::Sfd(args) => sfd::run(&args),
         Command::Study(args) => study::run(&args),
+        Command::Monitor(args) => monitor::run(&args),
     }
 }
 

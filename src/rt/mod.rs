@@ -5,4 +5,5 @@
 pub mod clock;
 pub mod fixed_step;
 pub mod sample;
+pub mod shm;
 pub mod timing;

@@ -2,6 +2,7 @@
 //! memory and logged), per-step timing, thermal samples and events. All are `Copy` and free of
 //! pointers, so pushing them into a bounded queue or a shared-memory slot never allocates.
 
+use iceoryx2::prelude::ZeroCopySend;
 use serde::Serialize;
 
 /// Auxiliary bearings and magnetic bearings of the emulated machine (the paper's machine has
@@ -27,8 +28,11 @@ pub mod flags {
 }
 
 /// One instant of the emulated machine, as the solver publishes it. `repr(C)`, fixed size.
+/// Its iceoryx2 type name carries a layout version: bump it when a field changes, so an old
+/// monitor refuses a new emulator's service instead of misreading it.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, ZeroCopySend)]
+#[type_name("touchdown::StateSample/1")]
 pub struct StateSample {
     /// Solver step index.
     pub step: u64,
