@@ -4,6 +4,7 @@
 
 mod drop;
 mod modal;
+mod monitor;
 mod plot;
 mod sfd;
 mod study;
@@ -47,6 +48,8 @@ pub enum Command {
     /// contact force, largest penetration and the backward-whirl verdict.
     #[command(name = "validate-reduced")]
     ValidateReduced(validate::ValidateArgs),
+    /// A running emulator's state, live, from another process over shared memory.
+    Monitor(monitor::MonitorArgs),
 }
 
 /// Everything a command can fail with.
@@ -81,6 +84,9 @@ pub enum CliError {
     /// A run completed but failed its checks.
     #[error("{0}")]
     Failed(String),
+    /// The shared-memory transport failed, or nothing arrived on it.
+    #[error(transparent)]
+    Shm(#[from] crate::rt::shm::ShmError),
     /// Writing output failed.
     #[error("cannot write {path}: {cause}")]
     Write {
@@ -97,12 +103,17 @@ impl CliError {
         match self {
             CliError::Config(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
+            CliError::Shm(
+                crate::rt::shm::ShmError::InvalidInstance { .. }
+                | crate::rt::shm::ShmError::InvalidPrefix { .. },
+            ) => 2,
             CliError::Modal(_)
             | CliError::Drop(_)
             | CliError::Log(_)
             | CliError::Sfd(_)
             | CliError::Plot(_)
             | CliError::Failed(_)
+            | CliError::Shm(_)
             | CliError::Write { .. } => 1,
         }
     }
@@ -117,6 +128,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Sfd(args) => sfd::run(&args),
         Command::Study(args) => study::run(&args),
         Command::ValidateReduced(args) => validate::run(&args),
+        Command::Monitor(args) => monitor::run(&args),
     }
 }
 

@@ -8,4 +8,5 @@ pub mod fixed_step;
 pub mod sample;
 pub mod signal;
 pub mod thread;
+pub mod shm;
 pub mod timing;
