@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 1 a run that failed, 2 bad input (arguments or configuration).
 
 mod drop;
+mod emulate;
 mod modal;
 mod monitor;
 mod plot;
@@ -29,6 +30,9 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The machine emulated in real time: levitated at speed, power lost, the drop and the coast
+    /// on the auxiliary bearings; state on shared memory, every run logged to MCAP.
+    Emulate(emulate::EmulateArgs),
     /// Damped natural frequencies, whirl directions, critical speeds and Campbell tables of the
     /// rotor on its linear supports.
     #[command(allow_negative_numbers = true)]
@@ -122,6 +126,7 @@ impl CliError {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
+        Command::Emulate(args) => emulate::run_emulate(&args),
         Command::Modal(args) => modal::run(&args),
         Command::Drop(args) => drop::run(&args),
         Command::Plot(args) => plot::run(&args),

@@ -194,7 +194,8 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
         drop.duration_s = positive_duration(t)?;
     }
     let cases = cases(args.cases, &config);
-    if cases.is_empty() || (cases.iter().any(|c| c.support == SupportKind::Sfd) && config.sfd.is_none())
+    if cases.is_empty()
+        || (cases.iter().any(|c| c.support == SupportKind::Sfd) && config.sfd.is_none())
     {
         return Err(CliError::Usage {
             option: "--cases",

@@ -20,10 +20,10 @@ use serde::{Deserialize, Serialize};
 pub use amb::AmbConfig;
 pub use bearing::{AuxiliaryBearingConfig, BallBearingConfig, ThermalConfig};
 pub use drop::{DropConfig, SupportKind};
-pub use rt::RtConfig;
 pub use rotor::{
     DiskConfig, MaterialConfig, RotorConfig, SectionConfig, SupportConfig, UnbalanceConfig,
 };
+pub use rt::RtConfig;
 pub use sfd::{
     SfdCavitation, SfdConfig, SfdEndCondition, SfdFile, SfdMeshConfig, SfdTableConfig,
     load_sfd_file, sfd_from_toml_str,

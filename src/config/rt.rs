@@ -49,7 +49,7 @@ impl Default for RtConfig {
             overrun: OverrunPolicy::CatchUp,
             support: None,
             kept_modes: 4,
-            contact_substep_s: 10e-6,
+            contact_substep_s: 50e-6,
             thermal_interval_s: 1e-3,
             publish_every_steps: 10,
             log_every_steps: 10,
@@ -111,7 +111,10 @@ impl RtConfig {
         if self.log_queue_capacity < 16 {
             return Err(Invalid::new(
                 format!("{key}.log_queue_capacity"),
-                format!("{} records is too small (at least 16)", self.log_queue_capacity),
+                format!(
+                    "{} records is too small (at least 16)",
+                    self.log_queue_capacity
+                ),
             ));
         }
         if let Some(p) = self.fifo_priority

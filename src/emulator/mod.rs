@@ -3,15 +3,15 @@
 //! samples). No threads, clocks or I/O here: [`Emulator::step`] is called by the fixed-step
 //! loop, and what leaves goes through the [`Outbox`] the caller provides.
 
+pub mod run;
+
 use serde::Serialize;
 
 use crate::config::MachineConfig;
 use crate::rt::sample::{Event, EventKind, StateSample, ThermalSample, flags};
 use crate::scenario::{self, Scenario};
 use crate::sim::drop::{BearingSample, DropEvent, DropSample, WhirlTracker};
-use crate::sim::reduced::{
-    BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel, State,
-};
+use crate::sim::reduced::{BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel, State};
 
 /// A command from the controller side (the CAN bridge, a test), applied at the next step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,8 +90,10 @@ impl Emulator {
         let steps = (scenario.duration_s / options.step_s).round() as u64;
         let loss = scenario.power_loss_s().unwrap_or(0.0);
         let window_start = loss + (scenario.duration_s - loss) * 0.75;
-        let mut drop_sample = DropSample::default();
-        drop_sample.bearings = vec![BearingSample::default(); BEARINGS];
+        let drop_sample = DropSample {
+            bearings: vec![BearingSample::default(); BEARINGS],
+            ..DropSample::default()
+        };
         let mut emulator = Self {
             model,
             state,
@@ -196,13 +198,14 @@ impl Emulator {
                 scenario::EventKind::PowerRestore => Command::Mains(true),
                 scenario::EventKind::AmplifierTrip => Command::Amplifiers(false),
                 scenario::EventKind::AmplifierReset => Command::Amplifiers(true),
-                scenario::EventKind::SpinTo => Command::Drive(
-                    e.speed_rpm.map(|rpm| rpm * std::f64::consts::PI / 30.0),
-                ),
+                scenario::EventKind::SpinTo => {
+                    Command::Drive(e.speed_rpm.map(|rpm| rpm * std::f64::consts::PI / 30.0))
+                }
             };
             self.command(command, outbox);
         }
-        self.model.step(&mut self.state, &self.inputs, &mut self.out)?;
+        self.model
+            .step(&mut self.state, &self.inputs, &mut self.out)?;
         if self.state.thermal_steps == 0 {
             let mut t = ThermalSample {
                 sim_time_s: self.state.time_s,
@@ -291,7 +294,11 @@ impl Emulator {
             s.ball_temperature_rise_c[b] = self.model.ball_temperature_rise_c(st, b);
             s.amb_current_a[b] = [st.amb[b][0].current_a, st.amb[b][1].current_a];
             if ob.contact_force_n > 0.0 {
-                f |= if b == 0 { flags::CONTACT_A } else { flags::CONTACT_B };
+                f |= if b == 0 {
+                    flags::CONTACT_A
+                } else {
+                    flags::CONTACT_B
+                };
             }
         }
         if self.inputs.powered {

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 
-use crossbeam_channel::Receiver;
+use crossbeam_channel::{Receiver, TryRecvError};
 use serde::Serialize;
 
 use super::{CHUNK_SIZE_BYTES, LogError};
@@ -534,6 +534,9 @@ impl RunLog {
     }
 }
 
+/// How long the logger sleeps when its queue is empty.
+pub const POLL_INTERVAL: std::time::Duration = std::time::Duration::from_millis(1);
+
 /// Starts the logger thread (named [`LOGGER_THREAD_NAME`]): it writes every record of `rx` to
 /// `log` until every sender is dropped, then hands the log back in its report. After a write
 /// error it writes nothing more but keeps draining the queue, so senders never find it stuck.
@@ -546,12 +549,20 @@ pub fn spawn_logger(
         .spawn(move || {
             let mut records = 0u64;
             let mut error = None;
-            for record in rx.iter() {
-                records += 1;
-                if error.is_none()
-                    && let Err(e) = log.write(&record)
-                {
-                    error = Some(e);
+            // Polled, not blocked on: a sender then never has a sleeping receiver to wake, so
+            // the solver's `try_send` stays free of system calls.
+            loop {
+                match rx.try_recv() {
+                    Ok(record) => {
+                        records += 1;
+                        if error.is_none()
+                            && let Err(e) = log.write(&record)
+                        {
+                            error = Some(e);
+                        }
+                    }
+                    Err(TryRecvError::Empty) => std::thread::sleep(POLL_INTERVAL),
+                    Err(TryRecvError::Disconnected) => break,
                 }
             }
             LoggerReport {

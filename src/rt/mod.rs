@@ -6,7 +6,7 @@
 pub mod clock;
 pub mod fixed_step;
 pub mod sample;
+pub mod shm;
 pub mod signal;
 pub mod thread;
-pub mod shm;
 pub mod timing;

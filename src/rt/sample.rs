@@ -143,7 +143,9 @@ pub struct Event {
     pub value: Option<f64>,
 }
 
-/// A record for the logger thread.
+/// A record for the logger thread. Records are copied into the queue's preallocated slots, so the
+/// size difference of the variants costs memory, never an allocation (boxing would allocate).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum LogRecord {
     /// A state sample.

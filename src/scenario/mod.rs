@@ -105,7 +105,10 @@ impl Scenario {
             if e.at_s > self.duration_s {
                 return Err(Invalid::new(
                     format!("{key}.at_s"),
-                    format!("{} s is after the end of the run ({} s)", e.at_s, self.duration_s),
+                    format!(
+                        "{} s is after the end of the run ({} s)",
+                        e.at_s, self.duration_s
+                    ),
                 ));
             }
             match (e.kind, e.speed_rpm) {

@@ -49,7 +49,7 @@ const LINE_EXPONENT: f64 = 10.0 / 9.0;
 const MAX_FILM_ECCENTRICITY: f64 = 0.95;
 
 /// ω_max·h of the free rotor's RK4 substep (RK4 is stable to 2.78).
-const FREE_STABILITY_PRODUCT: f64 = 1.0;
+const FREE_STABILITY_PRODUCT: f64 = 2.0;
 
 /// Errors of building the reduced model.
 #[derive(Debug, thiserror::Error)]
@@ -333,6 +333,7 @@ struct Held {
     outer_v_m_s: [[f64; 2]; BEARINGS],
     friction_coefficient: [f64; BEARINGS],
     inner_speed_rad_s: [f64; BEARINGS],
+    drag_n_m: [f64; BEARINGS],
     amb_force_n: [[f64; 2]; BEARINGS],
     drive_torque_n_m: f64,
 }
@@ -340,16 +341,18 @@ struct Held {
 /// The assembled reduced model.
 pub struct ReducedModel {
     n: usize,
-    /// [M⁻¹K | M⁻¹G] (n × 2n), applied to [p; Ω ṗ].
-    minv_kg: DMatrix<f64>,
-    minv: DMatrix<f64>,
+    /// Column-major n × 3n [−M⁻¹K | −M⁻¹G | M⁻¹], applied to w = [p; Ω ṗ; f] (f the generalized
+    /// forces of contacts, magnetic bearings and unbalance) column by column, so the inner loop
+    /// runs over independent rows and vectorizes.
+    system: Vec<f64>,
+    reduced_stiffness: DMatrix<f64>,
     gravity_accel: DVector<f64>,
     gravity_m_s2: f64,
     /// Reduced coordinates of each magnetic bearing's x and y.
     amb_dofs: [[usize; 2]; BEARINGS],
     amb: AmbParams,
-    /// (M⁻¹Tᵀe_x, M⁻¹Tᵀe_y, U, phase) of each unbalance.
-    unbalances: Vec<(DVector<f64>, DVector<f64>, f64, f64)>,
+    /// Each unbalance.
+    unbalances: Vec<Unbalance>,
     polar_inertia_kg_m2: f64,
     stations: [Station; BEARINGS],
     clearance_m: f64,
@@ -383,8 +386,17 @@ pub struct ReducedModel {
     y0: Vec<f64>,
     k: [Vec<f64>; 4],
     stage: Vec<f64>,
-    z: DVector<f64>,
-    acc: DVector<f64>,
+    w: Vec<f64>,
+}
+
+/// One unbalance: its generalized force directions Tᵀe_x, Tᵀe_y, magnitude and phase.
+#[derive(Debug, Clone)]
+struct Unbalance {
+    force_x: Vec<f64>,
+    force_y: Vec<f64>,
+    magnitude_kg_m: f64,
+    cos_phase: f64,
+    sin_phase: f64,
 }
 
 /// Options of the reduced model.
@@ -440,8 +452,8 @@ impl ReducedModel {
             .as_ref()
             .ok_or(ReducedError::MissingSection("amb"))?;
         let rotor = Rotor::from_config(&config.rotor);
-        let ab_nodes = two(&ab.positions_m, "auxiliary_bearing.positions_m")?
-            .map(|z| rotor.nearest_node(z));
+        let ab_nodes =
+            two(&ab.positions_m, "auxiliary_bearing.positions_m")?.map(|z| rotor.nearest_node(z));
         let amb_nodes = two(&amb.positions_m, "amb.positions_m")?.map(|z| rotor.nearest_node(z));
         let boundary = [ab_nodes[0], ab_nodes[1], amb_nodes[0], amb_nodes[1]];
         let red = ReducedRotor::craig_bampton(&rotor, &boundary, options.kept_modes)?;
@@ -452,19 +464,27 @@ impl ReducedModel {
             .cholesky()
             .ok_or(ReducedError::Singular("mass"))?
             .inverse();
-        let mut minv_kg = DMatrix::zeros(n, 2 * n);
-        minv_kg
-            .columns_mut(0, n)
-            .copy_from(&(&minv * &red.stiffness));
-        minv_kg
-            .columns_mut(n, n)
-            .copy_from(&(&minv * &red.gyroscopic));
+        let minv_k = &minv * &red.stiffness;
+        let minv_g = &minv * &red.gyroscopic;
+        let mut system = Vec::with_capacity(3 * n * n);
+        for j in 0..n {
+            system.extend((0..n).map(|i| -minv_k[(i, j)]));
+        }
+        for j in 0..n {
+            system.extend((0..n).map(|i| -minv_g[(i, j)]));
+        }
+        for j in 0..n {
+            system.extend((0..n).map(|i| minv[(i, j)]));
+        }
         let station = |k: usize| {
             let (ix, iy) = (red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y));
             Station {
                 ix,
                 iy,
-                minv_block: [[minv[(ix, ix)], minv[(ix, iy)]], [minv[(iy, ix)], minv[(iy, iy)]]],
+                minv_block: [
+                    [minv[(ix, ix)], minv[(ix, iy)]],
+                    [minv[(iy, ix)], minv[(iy, iy)]],
+                ],
             }
         };
         let amb_dofs = [2, 3].map(|k| [red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y)]);
@@ -473,8 +493,14 @@ impl ReducedModel {
             .unbalances
             .iter()
             .map(|u| {
-                let col = |d: usize| &minv * tt.column(dof(u.node, d_of(d)));
-                (col(0), col(1), u.magnitude_kg_m, u.phase_rad)
+                let col = |d: Dof| tt.column(dof(u.node, d)).iter().copied().collect();
+                Unbalance {
+                    force_x: col(Dof::X),
+                    force_y: col(Dof::Y),
+                    magnitude_kg_m: u.magnitude_kg_m,
+                    cos_phase: u.phase_rad.cos(),
+                    sin_phase: u.phase_rad.sin(),
+                }
             })
             .collect();
         let bearing = BallBearing::from_config(ab);
@@ -493,17 +519,17 @@ impl ReducedModel {
         let thermal = thermal_network(config, ab, &bearing, options.support);
         // The free rotor's fastest mode sets the substep out of contact.
         let omega_max = highest_frequency_rad_s(&red.mass, &red.stiffness)?;
-        let free_substeps = ((options.step_s * omega_max / FREE_STABILITY_PRODUCT).ceil() as u32)
-            .max(1);
-        let contact_substeps = ((options.step_s / options.contact_substep_s).ceil() as u32)
-            .max(free_substeps);
+        let free_substeps =
+            ((options.step_s * omega_max / FREE_STABILITY_PRODUCT).ceil() as u32).max(1);
+        let contact_substeps =
+            ((options.step_s / options.contact_substep_s).ceil() as u32).max(free_substeps);
         let stations = [station(0), station(1)];
         let state_len = 2 * n;
         Ok(Self {
             n,
             gravity_accel: &minv * &red.gravity_force_n,
-            minv_kg,
-            minv,
+            system,
+            reduced_stiffness: red.stiffness.clone(),
             gravity_m_s2: rotor.gravity_m_s2,
             amb_dofs,
             amb: amb.params,
@@ -554,8 +580,7 @@ impl ReducedModel {
             y0: vec![0.0; state_len + 2],
             k: std::array::from_fn(|_| vec![0.0; state_len + 2]),
             stage: vec![0.0; state_len + 2],
-            z: DVector::zeros(2 * n),
-            acc: DVector::zeros(n),
+            w: vec![0.0; 3 * n],
         })
     }
 
@@ -591,7 +616,7 @@ impl ReducedModel {
         let n = self.n;
         let held: Vec<usize> = self.amb_dofs.iter().flatten().copied().collect();
         let free: Vec<usize> = (0..n).filter(|d| !held.contains(d)).collect();
-        let stiffness = &self.reduced_mass * self.minv_kg.columns(0, n);
+        let stiffness = &self.reduced_stiffness;
         let gravity = &self.reduced_mass * &self.gravity_accel;
         let k_free = DMatrix::from_fn(free.len(), free.len(), |i, j| stiffness[(free[i], free[j])]);
         let f_free = DVector::from_fn(free.len(), |i, _| gravity[free[i]]);
@@ -604,7 +629,7 @@ impl ReducedModel {
             p[d] = p_free[i];
         }
         // The bearing forces that hold it there: F_amb = K p − F_g at the held coordinates.
-        let holding = &stiffness * &p - &gravity;
+        let holding = stiffness * &p - &gravity;
         let mut state = self.at_rest(speed_rad_s);
         state.rotor[..n].copy_from_slice(p.as_slice());
         for (a, dofs) in self.amb_dofs.iter().enumerate() {
@@ -683,9 +708,9 @@ impl ReducedModel {
         let mass = self.rotor_mass_kg();
         let n = self.n;
         let omega = state.spin_speed_rad_s;
-        for &(_, _, u, phase) in &self.unbalances {
-            let e = u / mass;
-            let (s, c) = phase.sin_cos();
+        for u in &self.unbalances {
+            let e = u.magnitude_kg_m / mass;
+            let (s, c) = (u.sin_phase, u.cos_phase);
             // A rigid translation in reduced coordinates: T p = translation; boundary DOFs are
             // physical and the static shapes of a rigid motion reproduce it.
             for k in 0..BEARINGS * 2 {
@@ -761,6 +786,19 @@ impl ReducedModel {
             self.free_substeps
         };
         let h = dt / substeps as f64;
+        // Drag torques (eq. 28-31) at the step's start, held over it.
+        for b in 0..BEARINGS {
+            let st = &self.stations[b];
+            let bs = &state.bearings[b];
+            let c = self.normal_force(
+                [state.rotor[st.ix], state.rotor[st.iy]],
+                [state.rotor[n + st.ix], state.rotor[n + st.iy]],
+                bs.outer_xy_m,
+                bs.outer_v_m_s,
+                bs.inner_speed_rad_s,
+            );
+            held.drag_n_m[b] = self.drag.total_n_m(bs.inner_speed_rad_s, c.normal_n, 0.0);
+        }
         out.bearings = [BearingOutput::default(); BEARINGS];
         for _ in 0..substeps {
             self.substep(state, &mut held, h, out);
@@ -813,7 +851,12 @@ impl ReducedModel {
             if !b.inner_speed_rad_s.is_finite() {
                 return bad("inner-race spin");
             }
-            if !(b.outer_xy_m.iter().chain(&b.outer_v_m_s).all(|v| v.is_finite())) {
+            if !(b
+                .outer_xy_m
+                .iter()
+                .chain(&b.outer_v_m_s)
+                .all(|v| v.is_finite()))
+            {
                 return bad("outer-race motion");
             }
             if !b.temperatures_c.iter().all(|v| v.is_finite()) {
@@ -845,7 +888,7 @@ impl ReducedModel {
     }
 
     /// Contact geometry and normal force at a journal position and velocity against a held
-    /// outer race: (normal force, elastic slope, unit normal).
+    /// outer race.
     fn normal_force(
         &self,
         j: [f64; 2],
@@ -854,22 +897,16 @@ impl ReducedModel {
         vo: [f64; 2],
         inner_speed_rad_s: f64,
     ) -> Contact {
-        let d = [j[0] - o[0], j[1] - o[1]];
-        let r = d[0].hypot(d[1]);
-        let g = r - self.clearance_m;
-        if g <= 0.0 || r == 0.0 {
-            return Contact::default();
-        }
-        let nrm = [d[0] / r, d[1] / r];
-        let rate = nrm[0] * (vj[0] - vo[0]) + nrm[1] * (vj[1] - vo[1]);
-        let p = self.series.at(g, inner_speed_rad_s);
-        Contact {
-            normal_n: (p.force_n * (1.0 + 1.5 * self.damping_s_m * rate)).max(0.0),
-            slope_n_m: p.stiffness_n_m,
-            radius_m: r,
-            ball_deflection_m: p.ball_deflection_m,
-            nrm,
-        }
+        normal_force(
+            &self.series,
+            self.clearance_m,
+            self.damping_s_m,
+            j,
+            vj,
+            o,
+            vo,
+            inner_speed_rad_s,
+        )
     }
 
     fn substep(&mut self, state: &mut State, held: &mut Held, h: f64, out: &mut Outputs) {
@@ -889,7 +926,7 @@ impl ReducedModel {
             let omega_i = state.bearings[b].inner_speed_rad_s;
             held.inner_speed_rad_s[b] = omega_i;
             let c = self.normal_force(j, vj, held.outer_xy_m[b], held.outer_v_m_s[b], omega_i);
-            drag_n_m[b] = self.drag.total_n_m(omega_i, c.normal_n, 0.0);
+            drag_n_m[b] = held.drag_n_m[b];
             held.friction_coefficient[b] = 0.0;
             if c.normal_n <= 0.0 {
                 continue;
@@ -935,29 +972,28 @@ impl ReducedModel {
             let mut k = std::mem::take(&mut self.k[s]);
             self.rotor_derivative(held, stage_time[s], &mut k);
             if s < 3 {
-                for i in 0..len {
-                    self.stage[i] = self.y0[i] + weights[s] * h * k[i];
+                for ((stage, y0), ki) in self.stage.iter_mut().zip(&self.y0).zip(&k) {
+                    *stage = y0 + weights[s] * h * ki;
                 }
             }
             self.k[s] = k;
         }
+        let [k1, k2, k3, k4] = &self.k;
         for i in 0..len {
-            self.y0[i] += h / 6.0
-                * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+            self.y0[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
         state.rotor.copy_from_slice(&self.y0[..2 * n]);
         state.spin_angle_rad = self.y0[2 * n];
         state.spin_speed_rad_s = self.y0[2 * n + 1];
         // Inner-race spins, heat, and the outer races (linearly implicit) against the new
         // journal positions.
-        for b in 0..BEARINGS {
-            let bs = &mut state.bearings[b];
+        for (b, bs) in state.bearings.iter_mut().enumerate() {
             bs.inner_speed_rad_s +=
                 h * (self.bore_radius_m * friction_n[b] + drag_n_m[b]) / self.inner_inertia_kg_m2;
             bs.heat_j[0] += -drag_n_m[b] * bs.inner_speed_rad_s * h;
             bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
         }
-        for b in 0..BEARINGS {
+        for (b, slip) in slip_m_s.iter().enumerate() {
             let sfd = self.advance_outer(state, held, b, h);
             let o = &mut out.bearings[b];
             let st = &self.stations[b];
@@ -973,7 +1009,7 @@ impl ReducedModel {
             o.contact_force_n = c.normal_n;
             o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
             o.friction_force_n = held.friction_coefficient[b] * c.normal_n;
-            o.slip_m_s = slip_m_s[b];
+            o.slip_m_s = *slip;
             o.sfd_force_n = sfd;
         }
     }
@@ -984,17 +1020,20 @@ impl ReducedModel {
         let n = self.n;
         let y = &self.stage;
         let omega = y[2 * n + 1];
-        self.z.as_mut_slice()[..n].copy_from_slice(&y[..n]);
+        let w = &mut self.w;
+        w[..n].copy_from_slice(&y[..n]);
         for i in 0..n {
-            self.z[n + i] = omega * y[n + i];
+            w[n + i] = omega * y[n + i];
         }
-        self.acc.copy_from(&self.gravity_accel);
-        self.acc.gemv(-1.0, &self.minv_kg, &self.z, 1.0);
+        w[2 * n..].fill(0.0);
         let mut torque = held.drive_torque_n_m;
         for b in 0..BEARINGS {
             let st = &self.stations[b];
             let (o, vo) = (held.outer_xy_m[b], held.outer_v_m_s[b]);
-            let c = self.normal_force(
+            let c = normal_force(
+                &self.series,
+                self.clearance_m,
+                self.damping_s_m,
                 [y[st.ix], y[st.iy]],
                 [y[n + st.ix], y[n + st.iy]],
                 [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]],
@@ -1005,35 +1044,36 @@ impl ReducedModel {
                 continue;
             }
             let friction = held.friction_coefficient[b] * c.normal_n;
-            let t = [-c.nrm[1], c.nrm[0]];
-            let f = [
-                -c.normal_n * c.nrm[0] - friction * t[0],
-                -c.normal_n * c.nrm[1] - friction * t[1],
-            ];
-            self.acc.axpy(f[0], &self.minv.column(st.ix), 1.0);
-            self.acc.axpy(f[1], &self.minv.column(st.iy), 1.0);
+            w[2 * n + st.ix] += -c.normal_n * c.nrm[0] + friction * c.nrm[1];
+            w[2 * n + st.iy] += -c.normal_n * c.nrm[1] - friction * c.nrm[0];
             torque -= self.journal_radius_m * friction;
         }
         for a in 0..BEARINGS {
             for axis in 0..2 {
-                self.acc.axpy(
-                    held.amb_force_n[a][axis],
-                    &self.minv.column(self.amb_dofs[a][axis]),
-                    1.0,
-                );
+                w[2 * n + self.amb_dofs[a][axis]] += held.amb_force_n[a][axis];
             }
         }
         let spin_accel = torque / self.polar_inertia_kg_m2;
-        let theta = y[2 * n];
-        for (cx, cy, u, phase) in &self.unbalances {
-            let (s, c) = (theta + phase).sin_cos();
-            let fx = u * (omega * omega * c - spin_accel * s);
-            let fy = u * (omega * omega * s + spin_accel * c);
-            self.acc.axpy(fx, cx, 1.0);
-            self.acc.axpy(fy, cy, 1.0);
+        let (sin_t, cos_t) = y[2 * n].sin_cos();
+        for u in &self.unbalances {
+            let s = sin_t * u.cos_phase + cos_t * u.sin_phase;
+            let c = cos_t * u.cos_phase - sin_t * u.sin_phase;
+            let fx = u.magnitude_kg_m * (omega * omega * c - spin_accel * s);
+            let fy = u.magnitude_kg_m * (omega * omega * s + spin_accel * c);
+            for i in 0..n {
+                w[2 * n + i] += fx * u.force_x[i] + fy * u.force_y[i];
+            }
         }
         dy[..n].copy_from_slice(&y[n..2 * n]);
-        dy[n..2 * n].copy_from_slice(self.acc.as_slice());
+        let acc = &mut dy[n..2 * n];
+        acc.copy_from_slice(self.gravity_accel.as_slice());
+        for (column, &wj) in self.system.chunks_exact(n).zip(w.iter()) {
+            if wj != 0.0 {
+                for (a, c) in acc.iter_mut().zip(column) {
+                    *a += c * wj;
+                }
+            }
+        }
         dy[2 * n] = omega;
         dy[2 * n + 1] = spin_accel;
     }
@@ -1081,8 +1121,8 @@ impl ReducedModel {
                     row[1] += added[1];
                 }
             }
-            for k in 0..2 {
-                force[k] += coefficients.static_force_n[k];
+            for (f, s) in force.iter_mut().zip(coefficients.static_force_n) {
+                *f += s;
             }
             // The race meets the housing past the film (steel line contact, eq. 36).
             let pen = r - self.sfd_clearance_m;
@@ -1138,6 +1178,38 @@ impl ReducedModel {
     }
 }
 
+/// The series contact between a journal and its outer race: overlap, normal force with
+/// Hunt–Crossley damping (eq. 36), slope and geometry.
+#[allow(clippy::too_many_arguments)]
+fn normal_force(
+    series: &SeriesContactSet,
+    clearance_m: f64,
+    damping_s_m: f64,
+    j: [f64; 2],
+    vj: [f64; 2],
+    o: [f64; 2],
+    vo: [f64; 2],
+    inner_speed_rad_s: f64,
+) -> Contact {
+    let d = [j[0] - o[0], j[1] - o[1]];
+    let r2 = d[0] * d[0] + d[1] * d[1];
+    if r2 <= clearance_m * clearance_m {
+        return Contact::default();
+    }
+    let r = r2.sqrt();
+    let g = r - clearance_m;
+    let nrm = [d[0] / r, d[1] / r];
+    let rate = nrm[0] * (vj[0] - vo[0]) + nrm[1] * (vj[1] - vo[1]);
+    let p = series.at(g, inner_speed_rad_s);
+    Contact {
+        normal_n: (p.force_n * (1.0 + 1.5 * damping_s_m * rate)).max(0.0),
+        slope_n_m: p.stiffness_n_m,
+        radius_m: r,
+        ball_deflection_m: p.ball_deflection_m,
+        nrm,
+    }
+}
+
 /// Normal contact at a substep.
 #[derive(Debug, Clone, Copy, Default)]
 struct Contact {
@@ -1168,13 +1240,14 @@ fn implicit_friction_n(law: &Stribeck, normal_n: f64, v0_m_s: f64, compliance_s_
     let mut f = (normal_n * law.coefficient(v0_m_s)).clamp(lo, hi);
     for _ in 0..30 {
         let v = v0_m_s - compliance_s_kg * f;
-        let residual = f - normal_n * law.coefficient(v);
+        let (mu, slope) = stribeck_with_slope(law, v);
+        let residual = f - normal_n * mu;
         if residual > 0.0 {
             hi = f;
         } else {
             lo = f;
         }
-        let slope = 1.0 + normal_n * compliance_s_kg * stribeck_slope(law, v);
+        let slope = 1.0 + normal_n * compliance_s_kg * slope;
         let mut next = f - residual / slope;
         if !(next > lo && next < hi) || slope <= 0.0 {
             next = 0.5 * (lo + hi);
@@ -1187,17 +1260,19 @@ fn implicit_friction_n(law: &Stribeck, normal_n: f64, v0_m_s: f64, compliance_s_
     f
 }
 
-/// dμ/dv of eq. 39.
-fn stribeck_slope(law: &Stribeck, v: f64) -> f64 {
+/// μ(v) of eq. 39 and dμ/dv, sharing one arctangent.
+fn stribeck_with_slope(law: &Stribeck, v: f64) -> (f64, f64) {
     let (mus, mud) = (law.static_friction, law.dynamic_friction);
     let (e, d) = (law.steepness_s_m, law.decay_s_m);
-    let shape = (mus - mud) / (1.0 + d * v.abs()) + mud;
-    let shape_slope = -(mus - mud) * d * v.signum() / (1.0 + d * v.abs()).powi(2);
-    (2.0 / std::f64::consts::PI) * (e / (1.0 + e * e * v * v) * shape + (e * v).atan() * shape_slope)
-}
-
-fn d_of(k: usize) -> Dof {
-    if k == 0 { Dof::X } else { Dof::Y }
+    let decay = 1.0 + d * v.abs();
+    let shape = (mus - mud) / decay + mud;
+    let shape_slope = -(mus - mud) * d * v.signum() / (decay * decay);
+    let atan = (e * v).atan();
+    let k = 2.0 / std::f64::consts::PI;
+    (
+        k * atan * shape,
+        k * (e / (1.0 + e * e * v * v) * shape + atan * shape_slope),
+    )
 }
 
 /// Largest natural frequency of (M, K), through the Cholesky factor of M.
@@ -1210,7 +1285,11 @@ fn highest_frequency_rad_s(m: &DMatrix<f64>, k: &DMatrix<f64>) -> Result<f64, Re
     let l_inv = l.try_inverse().ok_or(ReducedError::Singular("mass"))?;
     let a = &l_inv * k * l_inv.transpose();
     let a = (&a + a.transpose()) * 0.5;
-    let top = a.symmetric_eigenvalues().iter().copied().fold(0.0, f64::max);
+    let top = a
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .fold(0.0, f64::max);
     Ok(top.sqrt())
 }
 
@@ -1241,9 +1320,14 @@ pub fn drop_summary(
         speed_setpoint_rad_s: 0.0,
     };
     let steps = (drop.duration_s / model.step_s()).round() as u64;
-    let mut tracker = WhirlTracker::new(BEARINGS, drop.duration_s * (1.0 - drop.whirl_window_fraction));
-    let mut sample = DropSample::default();
-    sample.bearings = vec![BearingSample::default(); BEARINGS];
+    let mut tracker = WhirlTracker::new(
+        BEARINGS,
+        drop.duration_s * (1.0 - drop.whirl_window_fraction),
+    );
+    let mut sample = DropSample {
+        bearings: vec![BearingSample::default(); BEARINGS],
+        ..DropSample::default()
+    };
     let mut events = Vec::with_capacity(8);
     let mut out = Outputs::default();
     let mut run = ReducedRun::default();
@@ -1273,4 +1357,55 @@ pub struct ReducedRun {
     pub steps: u64,
     /// Substeps over all steps.
     pub substeps: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shared-arctangent form equals eq. 39, and its slope the central difference.
+    #[test]
+    fn stribeck_slope_matches_the_law() {
+        let law = Stribeck {
+            static_friction: 0.45,
+            dynamic_friction: 0.35,
+            steepness_s_m: 100.0,
+            decay_s_m: 1.0,
+        };
+        for v in [-3.0, -0.02, -1e-4, 0.0, 3e-4, 0.01, 0.5, 40.0] {
+            let (mu, slope) = stribeck_with_slope(&law, v);
+            assert_eq!(mu.to_bits(), law.coefficient(v).to_bits(), "v = {v}");
+            let h = 1e-7;
+            let numeric = (law.coefficient(v + h) - law.coefficient(v - h)) / (2.0 * h);
+            assert!(
+                (slope - numeric).abs() <= 1e-5 * numeric.abs().max(1.0),
+                "v = {v}"
+            );
+        }
+    }
+
+    /// The implicit friction force satisfies F = F_N μ(v₀ − cF) and stays within μ_s F_N.
+    #[test]
+    fn implicit_friction_solves_its_equation() {
+        let law = Stribeck {
+            static_friction: 0.45,
+            dynamic_friction: 0.35,
+            steepness_s_m: 100.0,
+            decay_s_m: 1.0,
+        };
+        for (normal, v0, c) in [
+            (2e4, 1e-3, 1e-6),
+            (2e4, -0.3, 5e-6),
+            (100.0, 80.0, 1e-4),
+            (3e4, 0.0, 1e-5),
+        ] {
+            let f = implicit_friction_n(&law, normal, v0, c);
+            let residual = f - normal * law.coefficient(v0 - c * f);
+            assert!(
+                residual.abs() <= 1e-6 * normal,
+                "{normal} {v0} {c}: {residual}"
+            );
+            assert!(f.abs() <= law.static_friction * normal);
+        }
+    }
 }

@@ -1,0 +1,188 @@
+//! `touchdown emulate`: the machine in real time (or virtual time), its state on shared memory,
+//! every run logged to MCAP.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::drop::positive_duration;
+use super::{CliError, print_stdout};
+use crate::config::{ConfigError, MachineConfig, Source};
+use crate::emulator::run::{RunError, RunOptions, RunReport, run};
+use crate::log::run_log::RunMeta;
+use crate::scenario::Scenario;
+
+/// Arguments of `touchdown emulate`.
+#[derive(Debug, Args)]
+pub struct EmulateArgs {
+    /// Machine configuration (TOML); default: the paper's machine.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Scenario (TOML timeline); default: power lost at 0.2 s, 1 s in all.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Length of the run, overriding the scenario's.
+    #[arg(long, value_name = "T")]
+    pub duration_s: Option<f64>,
+    /// Solver rate, overriding rt.rate_hz.
+    #[arg(long, value_name = "R")]
+    pub rate_hz: Option<f64>,
+    /// Run the same loop on the virtual clock, as fast as the CPU allows.
+    #[arg(long)]
+    pub virtual_time: bool,
+    /// The MCAP log of the run.
+    #[arg(long, value_name = "RUN.mcap", default_value = "emulate.mcap")]
+    pub out: PathBuf,
+    /// Do not publish the state over shared memory.
+    #[arg(long)]
+    pub no_publish: bool,
+    /// One JSON object on stdout instead of the report.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn read_attachment(path: &std::path::Path) -> Result<(String, Vec<u8>), CliError> {
+    let bytes = std::fs::read(path).map_err(|cause| {
+        CliError::Config(ConfigError::Read {
+            source_name: Source::File(path.to_path_buf()),
+            cause,
+        })
+    })?;
+    let name = path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    Ok((name, bytes))
+}
+
+/// Runs `touchdown emulate`.
+pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
+    let mut config = MachineConfig::load_or_paper(args.config.as_deref())?;
+    if let Some(r) = args.rate_hz {
+        config.rt.rate_hz = r;
+        config.rt.validate("rt").map_err(|e| CliError::Usage {
+            option: "--rate-hz",
+            reason: format!("{}: {}", e.key, e.reason),
+        })?;
+    }
+    let mut scenario = Scenario::load_or_default(args.scenario.as_deref())?;
+    if let Some(t) = args.duration_s {
+        scenario.duration_s = positive_duration(t)?;
+    }
+    let mut attachments = Vec::new();
+    for path in [&args.config, &args.scenario].into_iter().flatten() {
+        attachments.push(read_attachment(path)?);
+    }
+    if args.config.is_none() {
+        attachments.push((
+            "paper.toml".into(),
+            crate::config::PAPER_TOML.as_bytes().to_vec(),
+        ));
+    }
+    if args.scenario.is_none() {
+        attachments.push((
+            "power-loss.toml".into(),
+            crate::scenario::POWER_LOSS_TOML.as_bytes().to_vec(),
+        ));
+    }
+    let resolved = toml::to_string(&config).unwrap_or_default()
+        + "\n# scenario\n"
+        + &toml::to_string(&scenario).unwrap_or_default();
+    let options = RunOptions {
+        virtual_time: args.virtual_time,
+        log_path: args.out.clone(),
+        meta: RunMeta {
+            config_toml: resolved,
+            attachments,
+            rate_hz: config.rt.rate_hz,
+            virtual_time: args.virtual_time,
+            command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        },
+        publish: !args.no_publish,
+    };
+    // No controller is attached yet: the command queue stays open and empty.
+    let (_commands, commands_rx) = crossbeam_channel::bounded(64);
+    let report = run(&config, &scenario, &options, commands_rx).map_err(|e| match e {
+        RunError::Log(e) => CliError::Log(e),
+        other => CliError::Failed(other.to_string()),
+    })?;
+    for w in &report.realtime_warnings {
+        eprintln!("touchdown: warning: {w}");
+    }
+    if let Some(e) = &report.shm.error {
+        eprintln!("touchdown: warning: shared memory: {e}");
+    }
+    if args.json {
+        let mut s =
+            serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"));
+        s.push('\n');
+        print_stdout(&s)?;
+    } else {
+        print_stdout(&text_report(&config, &report))?;
+    }
+    if let Some(e) = report.log.error {
+        return Err(CliError::Failed(format!(
+            "the log {} is incomplete: {e}",
+            report.log.path
+        )));
+    }
+    Ok(())
+}
+
+fn text_report(config: &MachineConfig, r: &RunReport) -> String {
+    let mut t = String::new();
+    let t_ = &r.timing;
+    let _ = writeln!(
+        t,
+        "emulated {} ({}): {:.3} s simulated in {:.3} s wall ({:.1}x real time){}",
+        config.name,
+        r.scenario,
+        r.sim_time_s,
+        t_.wall_s,
+        t_.real_time_factor,
+        r.interrupted_by
+            .as_ref()
+            .map_or(String::new(), |s| format!(", stopped by {s}"))
+    );
+    let _ = writeln!(
+        t,
+        "timing: {} steps of {:.1} us; lateness p50 {:.0} / p99 {:.0} / p99.9 {:.0} / max {:.0} us; compute p50 {:.1} / max {:.1} us; {} overruns",
+        t_.steps,
+        t_.period_us,
+        t_.lateness_us_p50,
+        t_.lateness_us_p99,
+        t_.lateness_us_p999,
+        t_.lateness_us_max,
+        t_.compute_us_p50,
+        t_.compute_us_max,
+        t_.overruns
+    );
+    let d = &r.drop;
+    let _ = writeln!(
+        t,
+        "drop: power lost at {}, touchdown at {}, peak contact force {:.0} N, max penetration {:.1} um, backward whirl {}, ball temperature rise {:.2} C, final speed {:.0} rpm",
+        d.power_loss_s
+            .map_or("never".into(), |v| format!("{v:.4} s")),
+        d.touchdown_time_s
+            .map_or("none".into(), |v| format!("{v:.4} s")),
+        d.max_contact_force_n,
+        d.max_penetration_um,
+        if d.backward_whirl { "yes" } else { "no" },
+        d.max_ball_temp_rise_c,
+        d.final_spin_speed_rpm
+    );
+    let _ = writeln!(
+        t,
+        "log: {} ({} messages, {} dropped, {} bytes)",
+        r.log.path, r.log.messages, r.log.dropped, r.log.bytes
+    );
+    if let Some(s) = &r.shm.service {
+        let _ = writeln!(
+            t,
+            "shared memory: {s} ({} samples published, {} dropped)",
+            r.shm.published, r.shm.dropped
+        );
+    }
+    t
+}

@@ -1,0 +1,450 @@
+//! A whole emulator run: the solver thread on the fixed-step loop, the publisher thread that
+//! puts the state on shared memory, and the logger thread that writes the MCAP file, wired with
+//! bounded queues that the solver never waits on.
+//!
+//! The solver thread owns the [`Emulator`] and does no I/O: each step it takes commands
+//! (`try_recv`), steps the model, and `try_send`s records; a full queue is counted. The iceoryx2
+//! port lives on its own thread because iceoryx2 0.10 allocates once per sample sent, which the
+//! solver's step must not do.
+
+use std::path::PathBuf;
+use std::thread;
+use std::time::Instant;
+
+use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
+use serde::Serialize;
+
+use super::{Command, DropReport, Emulator, EmulatorError, Outbox};
+use crate::config::MachineConfig;
+use crate::log::LogError;
+use crate::log::run_log::{POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
+use crate::rt::clock::{Clock, MonotonicClock, VirtualClock};
+use crate::rt::fixed_step::{FixedStepLoop, LoopError, StepInfo, StepOutcome};
+use crate::rt::sample::{Event, LogRecord, StateSample, StepTiming, ThermalSample};
+use crate::rt::shm::{ShmError, StatePublisher};
+use crate::rt::signal::StopFlag;
+use crate::rt::thread::{RealtimeRequest, apply as apply_realtime};
+use crate::rt::timing::Histogram;
+use crate::scenario::Scenario;
+
+/// Last part of each wait that the wall clock spins rather than sleeps.
+const SPIN_NS: u64 = 60_000;
+
+/// Capacity of the queue to the publisher thread, in samples.
+const PUBLISH_QUEUE: usize = 4096;
+
+/// Errors of a run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The model could not be built or failed while running (the log is finalized first).
+    #[error("emulator: {0}")]
+    Model(#[from] EmulatorError),
+    /// The log could not be created, written or closed.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The loop aborted (abort-after-N overrun policy).
+    #[error("solver loop: {0}")]
+    Loop(#[from] LoopError),
+    /// Signals could not be hooked, or a thread could not start.
+    #[error("{what}: {cause}")]
+    Os {
+        /// What failed.
+        what: &'static str,
+        /// The OS error.
+        cause: std::io::Error,
+    },
+    /// A thread panicked (a bug).
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The virtual clock (as fast as possible) instead of the wall clock.
+    pub virtual_time: bool,
+    /// The MCAP file.
+    pub log_path: PathBuf,
+    /// What the log records about the run.
+    pub meta: RunMeta,
+    /// Publish the state over iceoryx2.
+    pub publish: bool,
+}
+
+/// Timing figures of a run, in microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct TimingFigures {
+    /// Nominal period.
+    pub period_us: f64,
+    /// Wake-up lateness.
+    pub lateness_us_p50: f64,
+    /// 99th percentile.
+    pub lateness_us_p99: f64,
+    /// 99.9th percentile.
+    pub lateness_us_p999: f64,
+    /// Largest.
+    pub lateness_us_max: f64,
+    /// Compute time of a step (wall clock, also in virtual time).
+    pub compute_us_p50: f64,
+    /// 99th percentile.
+    pub compute_us_p99: f64,
+    /// Largest.
+    pub compute_us_max: f64,
+    /// Measured period, median.
+    pub measured_period_us_p50: f64,
+    /// Steps that ended after the next deadline.
+    pub overruns: u64,
+    /// Ticks the skip policy dropped.
+    pub skipped_ticks: u64,
+    /// Steps run.
+    pub steps: u64,
+    /// Wall time of the loop.
+    pub wall_s: f64,
+    /// Simulated time over wall time.
+    pub real_time_factor: f64,
+}
+
+/// Log figures of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LogFigures {
+    /// The file.
+    pub path: String,
+    /// Messages written.
+    pub messages: u64,
+    /// Records lost to a full queue.
+    pub dropped: u64,
+    /// File size.
+    pub bytes: u64,
+    /// The logger's error, if it stopped writing (e.g. a full disk).
+    pub error: Option<String>,
+}
+
+/// Shared-memory figures of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ShmFigures {
+    /// The service, when publishing.
+    pub service: Option<String>,
+    /// Samples published.
+    pub published: u64,
+    /// Samples lost to a full queue to the publisher thread.
+    pub dropped: u64,
+    /// Stale resources of dead emulators cleaned at start.
+    pub stale_nodes_cleaned: usize,
+    /// Why publishing was off or stopped, if it was.
+    pub error: Option<String>,
+}
+
+/// The report of a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RunReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Simulated time reached.
+    pub sim_time_s: f64,
+    /// Whether a signal (SIGINT/SIGTERM) ended it early.
+    pub interrupted_by: Option<String>,
+    /// Real-time set-up warnings (the run continued without what they name).
+    pub realtime_warnings: Vec<String>,
+    /// Loop timing.
+    pub timing: TimingFigures,
+    /// The log.
+    pub log: LogFigures,
+    /// Shared memory.
+    pub shm: ShmFigures,
+    /// The drop.
+    pub drop: DropReport,
+    /// The model's error, if it stopped the run.
+    pub error: Option<String>,
+}
+
+/// The solver's side of the log queue.
+struct QueueOutbox {
+    tx: Sender<LogRecord>,
+    dropped: u64,
+}
+
+impl QueueOutbox {
+    fn send(&mut self, record: LogRecord) {
+        match self.tx.try_send(record) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => self.dropped += 1,
+        }
+    }
+}
+
+impl Outbox for QueueOutbox {
+    fn event(&mut self, event: Event) {
+        self.send(LogRecord::Event(event));
+    }
+
+    fn thermal(&mut self, sample: &ThermalSample) {
+        self.send(LogRecord::Thermal(*sample));
+    }
+}
+
+/// What the solver thread hands back.
+struct SolverEnd {
+    emulator: Emulator,
+    timing: TimingFigures,
+    log_dropped: u64,
+    publish_dropped: u64,
+    error: Option<EmulatorError>,
+    loop_error: Option<LoopError>,
+    interrupted_by: Option<i32>,
+    realtime_warnings: Vec<String>,
+}
+
+/// Runs `scenario` on `config` (with a live command queue `commands`), logging to the file of
+/// `options`. The log is finalized whatever ends the run: its end, a signal, a model error.
+pub fn run(
+    config: &MachineConfig,
+    scenario: &Scenario,
+    options: &RunOptions,
+    commands: Receiver<Command>,
+) -> Result<RunReport, RunError> {
+    let emulator = Emulator::new(config, scenario)?;
+    let stop = StopFlag::register().map_err(|cause| RunError::Os {
+        what: "installing the SIGINT/SIGTERM handlers",
+        cause,
+    })?;
+    let log = RunLog::create(&options.log_path, &options.meta)?;
+    let (log_tx, log_rx) = bounded(config.rt.log_queue_capacity);
+    let logger = spawn_logger(log_rx, log)?;
+    let (pub_tx, pub_rx) = bounded::<StateSample>(PUBLISH_QUEUE);
+    let publisher = options.publish.then(|| {
+        let instance = config.rt.instance.clone();
+        thread::Builder::new()
+            .name("touchdown-publisher".into())
+            .spawn(move || publish_loop(&instance, &pub_rx))
+    });
+    let publisher = match publisher {
+        Some(Ok(h)) => Some(h),
+        Some(Err(cause)) => {
+            return Err(RunError::Os {
+                what: "starting the publisher thread",
+                cause,
+            });
+        }
+        None => None,
+    };
+    let rt = config.rt.clone();
+    let virtual_time = options.virtual_time;
+    let solver = thread::Builder::new()
+        .name("touchdown-solver".into())
+        .spawn(move || {
+            let realtime_warnings = if virtual_time {
+                Vec::new()
+            } else {
+                apply_realtime(&RealtimeRequest {
+                    fifo_priority: rt.fifo_priority,
+                    lock_memory: rt.lock_memory,
+                    cpu: rt.cpu,
+                })
+                .warnings()
+            };
+            let mut end = if virtual_time {
+                solve(
+                    emulator,
+                    &mut VirtualClock::new(),
+                    &rt,
+                    log_tx,
+                    pub_tx,
+                    &commands,
+                    &stop,
+                )
+            } else {
+                solve(
+                    emulator,
+                    &mut MonotonicClock::new(SPIN_NS),
+                    &rt,
+                    log_tx,
+                    pub_tx,
+                    &commands,
+                    &stop,
+                )
+            };
+            end.realtime_warnings = realtime_warnings;
+            end
+        })
+        .map_err(|cause| RunError::Os {
+            what: "starting the solver thread",
+            cause,
+        })?;
+    let end = solver.join().map_err(|_| RunError::Panicked("solver"))?;
+    let shm = match publisher {
+        Some(h) => h.join().map_err(|_| RunError::Panicked("publisher"))?,
+        None => ShmFigures::default(),
+    };
+    let logged = logger.join().map_err(|_| RunError::Panicked("logger"))?;
+    let mut report = RunReport {
+        scenario: scenario.name.clone(),
+        sim_time_s: end.emulator.state().time_s,
+        interrupted_by: end.interrupted_by.map(signal_name),
+        realtime_warnings: end.realtime_warnings,
+        timing: end.timing,
+        log: LogFigures {
+            path: options.log_path.display().to_string(),
+            messages: logged.messages,
+            dropped: end.log_dropped,
+            bytes: 0,
+            error: logged.error.as_ref().map(ToString::to_string),
+        },
+        shm: ShmFigures {
+            dropped: end.publish_dropped,
+            ..shm
+        },
+        drop: end.emulator.report(),
+        error: end.error.as_ref().map(ToString::to_string),
+    };
+    let summary = serde_json::to_value(&report).unwrap_or(serde_json::Value::Null);
+    let stats = logged.log.finish(&summary);
+    match stats {
+        Ok(s) => {
+            report.log.messages = s.messages;
+            report.log.bytes = s.bytes;
+        }
+        Err(e) if report.log.error.is_none() => report.log.error = Some(e.to_string()),
+        Err(_) => {}
+    }
+    if let Some(e) = end.loop_error {
+        return Err(e.into());
+    }
+    if let Some(e) = end.error {
+        return Err(e.into());
+    }
+    Ok(report)
+}
+
+/// The solver thread's loop.
+fn solve<C: Clock>(
+    mut emulator: Emulator,
+    clock: &mut C,
+    rt: &crate::config::RtConfig,
+    log_tx: Sender<LogRecord>,
+    pub_tx: Sender<StateSample>,
+    commands: &Receiver<Command>,
+    stop: &StopFlag,
+) -> SolverEnd {
+    let period_ns = (1e9 / rt.rate_hz).round() as u64;
+    let mut lp = FixedStepLoop::new(period_ns, rt.overrun);
+    let mut compute = Histogram::new((100 * period_ns).max(10_000_000));
+    let mut outbox = QueueOutbox {
+        tx: log_tx,
+        dropped: 0,
+    };
+    let mut publish_dropped = 0u64;
+    let mut error = None;
+    let mut interrupted_by = None;
+    let steps = emulator.steps();
+    let publish_every = u64::from(rt.publish_every_steps);
+    let log_every = u64::from(rt.log_every_steps);
+    outbox.send(LogRecord::State(*emulator.sample()));
+    let started = Instant::now();
+    let result = lp.run(clock, steps, |_, info: &StepInfo| {
+        if stop.is_set() {
+            interrupted_by = Some(stop.signal().unwrap_or(0));
+            return StepOutcome::Stop;
+        }
+        let work = Instant::now();
+        while let Ok(c) = commands.try_recv() {
+            emulator.command(c, &mut outbox);
+        }
+        if let Err(e) = emulator.step(&mut outbox) {
+            error = Some(e);
+            return StepOutcome::Stop;
+        }
+        let sample = emulator.sample();
+        if sample.step.is_multiple_of(publish_every) && pub_tx.try_send(*sample).is_err() {
+            publish_dropped += 1;
+        }
+        if sample.step.is_multiple_of(log_every) {
+            outbox.send(LogRecord::State(*sample));
+        }
+        let compute_ns = u64::try_from(work.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        compute.record(compute_ns);
+        outbox.send(LogRecord::Timing(StepTiming {
+            step: sample.step,
+            deadline_ns: info.deadline_ns,
+            lateness_ns: info.lateness_ns,
+            compute_ns,
+            period_ns: info.period_ns,
+            overruns: info.overruns,
+        }));
+        StepOutcome::Continue
+    });
+    let wall_s = started.elapsed().as_secs_f64();
+    let loop_error = result.err();
+    let r = lp.report();
+    let c = compute.percentiles();
+    let sim_s = emulator.state().time_s;
+    SolverEnd {
+        timing: TimingFigures {
+            period_us: r.period_us,
+            lateness_us_p50: r.lateness.p50_us,
+            lateness_us_p99: r.lateness.p99_us,
+            lateness_us_p999: r.lateness.p999_us,
+            lateness_us_max: r.lateness.max_us,
+            compute_us_p50: c.p50_us,
+            compute_us_p99: c.p99_us,
+            compute_us_max: c.max_us,
+            measured_period_us_p50: r.measured_period.p50_us,
+            overruns: r.overruns,
+            skipped_ticks: r.skipped_ticks,
+            steps: r.steps,
+            wall_s,
+            real_time_factor: if wall_s > 0.0 { sim_s / wall_s } else { 0.0 },
+        },
+        emulator,
+        log_dropped: outbox.dropped,
+        publish_dropped,
+        error,
+        loop_error,
+        interrupted_by,
+        realtime_warnings: Vec::new(),
+    }
+}
+
+/// The publisher thread: samples from the solver onto the iceoryx2 service until the solver
+/// ends.
+fn publish_loop(instance: &str, rx: &Receiver<StateSample>) -> ShmFigures {
+    let mut figures = ShmFigures::default();
+    let publisher = match StatePublisher::new(instance) {
+        Ok(p) => {
+            figures.service = Some(p.service_name().to_string());
+            figures.stale_nodes_cleaned = p.stale_nodes_cleaned();
+            Some(p)
+        }
+        Err(e) => {
+            figures.error = Some(e.to_string());
+            None
+        }
+    };
+    // Polled like the logger's queue, so the solver never has a sleeping thread to wake; without
+    // a publisher the queue is still drained so that it never fills on our account.
+    loop {
+        match rx.try_recv() {
+            Ok(sample) => {
+                if let Some(p) = &publisher {
+                    match p.publish(&sample) {
+                        Ok(()) => figures.published += 1,
+                        Err(e) => {
+                            let e: ShmError = e;
+                            figures.error.get_or_insert_with(|| e.to_string());
+                        }
+                    }
+                }
+            }
+            Err(TryRecvError::Empty) => thread::sleep(POLL_INTERVAL),
+            Err(TryRecvError::Disconnected) => break,
+        }
+    }
+    figures
+}
+
+fn signal_name(signal: i32) -> String {
+    match signal {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        other => format!("signal {other}"),
+    }
+}
