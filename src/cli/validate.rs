@@ -27,8 +27,10 @@ const CLEARANCES_MM: [f64; 4] = [0.127, 0.1905, 0.254, 0.381];
 /// Which cases to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum CaseSet {
-    /// The soft support, the damper, and the damper clearance sweep.
+    /// The fixed and soft supports, the damper, and the damper clearance sweep.
     All,
+    /// The outer race fixed.
+    Fixed,
     /// The squirrel cage alone.
     Soft,
     /// The damper at the configured clearance.
@@ -105,11 +107,12 @@ impl From<&DropSummary> for Figures {
 }
 
 fn cases(set: CaseSet, config: &MachineConfig) -> Vec<Case> {
-    let soft = Case {
-        label: "soft".into(),
-        support: SupportKind::Soft,
+    let plain = |support: SupportKind| Case {
+        label: support_name(support).into(),
+        support,
         sfd_clearance_mm: None,
     };
+    let soft = plain(SupportKind::Soft);
     let nominal = config.sfd.as_ref().map(|s| s.radial_clearance_m * 1e3);
     let sfd = |c: f64| Case {
         label: format!("sfd-{c}mm"),
@@ -117,11 +120,12 @@ fn cases(set: CaseSet, config: &MachineConfig) -> Vec<Case> {
         sfd_clearance_mm: Some(c),
     };
     match set {
+        CaseSet::Fixed => vec![plain(SupportKind::Fixed)],
         CaseSet::Soft => vec![soft],
         CaseSet::Sfd => nominal.map(sfd).into_iter().collect(),
         CaseSet::Clearance => CLEARANCES_MM.iter().map(|&c| sfd(c)).collect(),
         CaseSet::All => {
-            let mut all = vec![soft];
+            let mut all = vec![plain(SupportKind::Fixed), soft];
             all.extend(nominal.map(sfd));
             all.extend(
                 CLEARANCES_MM

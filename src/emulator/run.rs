@@ -341,10 +341,6 @@ fn solve<C: Clock>(
     outbox.send(LogRecord::State(*emulator.sample()));
     let started = Instant::now();
     let result = lp.run(clock, steps, |_, info: &StepInfo| {
-        if stop.is_set() {
-            interrupted_by = Some(stop.signal().unwrap_or(0));
-            return StepOutcome::Stop;
-        }
         let work = Instant::now();
         while let Ok(c) = commands.try_recv() {
             emulator.command(c, &mut outbox);
@@ -370,6 +366,11 @@ fn solve<C: Clock>(
             period_ns: info.period_ns,
             overruns: info.overruns,
         }));
+        // A signal ends the run after a whole step, so the log's last records are complete.
+        if stop.is_set() {
+            interrupted_by = Some(stop.signal().unwrap_or(0));
+            return StepOutcome::Stop;
+        }
         StepOutcome::Continue
     });
     let wall_s = started.elapsed().as_secs_f64();

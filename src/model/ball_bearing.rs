@@ -421,6 +421,7 @@ impl BallBearing {
 pub struct BallSetTable {
     step_m: f64,
     force_n: Vec<f64>,
+    rolling_damping_n_m_s: Vec<f64>,
 }
 
 impl BallBearing {
@@ -439,34 +440,75 @@ impl BallBearing {
         let samples = cage_samples.max(1);
         let step_m = max_deflection_m / (points - 1) as f64;
         let pitch = 2.0 * PI / self.ball_count as f64;
-        let force_n = (0..points)
+        // Per point: the radial load and the rolling damping H = 1.5 β Σ_j Q_j (∂δ_j/∂ψ)² over
+        // both contacts of every ball (eq. 23-24's damping term as the load zone turns against
+        // the balls at ψ̇: power H ψ̇²), each averaged over the cage angles.
+        let dpsi = 1e-4;
+        let rows: Vec<(f64, f64)> = (0..points)
             .map(|k| {
                 let d = k as f64 * step_m;
-                (0..samples)
-                    .map(|c| {
-                        let races = Races {
-                            inner_xy_m: [d, 0.0],
-                            cage_angle_rad: pitch * c as f64 / samples as f64,
-                            cage_speed_rad_s: self.cage_ratio * inner_speed_rad_s,
-                            ..Races::default()
-                        };
-                        -(0..self.ball_count)
-                            .map(|j| {
-                                self.equilibrium_ball(&races, j, Ball::default())
-                                    .1
-                                    .force_on_inner_n[0]
-                            })
-                            .sum::<f64>()
-                    })
-                    .sum::<f64>()
-                    / samples as f64
+                let mut force = 0.0;
+                let mut damping = 0.0;
+                for c in 0..samples {
+                    let at = |angle: f64| Races {
+                        inner_xy_m: [d, 0.0],
+                        cage_angle_rad: angle,
+                        cage_speed_rad_s: self.cage_ratio * inner_speed_rad_s,
+                        ..Races::default()
+                    };
+                    let angle = pitch * c as f64 / samples as f64;
+                    let (here, there) = (at(angle), at(angle + dpsi));
+                    for j in 0..self.ball_count {
+                        let (ball, a) = self.equilibrium_ball(&here, j, Ball::default());
+                        let (_, b) = self.equilibrium_ball(&there, j, ball);
+                        force -= a.force_on_inner_n[0];
+                        let deflection = |q: f64, k: f64| (q.max(0.0) / k).powf(2.0 / 3.0);
+                        for (qa, qb, k) in [
+                            (
+                                a.inner_elastic_n,
+                                b.inner_elastic_n,
+                                self.inner_stiffness_n_m15,
+                            ),
+                            (
+                                a.outer_elastic_n,
+                                b.outer_elastic_n,
+                                self.outer_stiffness_n_m15,
+                            ),
+                        ] {
+                            let rate = (deflection(qb, k) - deflection(qa, k)) / dpsi;
+                            damping += 1.5 * self.damping_s_m * qa * rate * rate;
+                        }
+                    }
+                }
+                (force / samples as f64, damping / samples as f64)
             })
             .collect();
-        BallSetTable { step_m, force_n }
+        BallSetTable {
+            step_m,
+            force_n: rows.iter().map(|r| r.0).collect(),
+            rolling_damping_n_m_s: rows.iter().map(|r| r.1).collect(),
+        }
     }
 }
 
 impl BallSetTable {
+    /// Rolling damping H at a radial displacement: the balls' contact damping (eq. 23-24) as
+    /// the load direction turns against the cage at ψ̇ dissipates H ψ̇² (linear between points;
+    /// beyond the table ∝ δ^3.5, from Q ∝ δ^1.5 and (∂δ/∂ψ)² ∝ δ²).
+    pub fn rolling_damping_n_m_s(&self, deflection_m: f64) -> f64 {
+        if deflection_m <= 0.0 {
+            return 0.0;
+        }
+        let x = deflection_m / self.step_m;
+        let last = self.rolling_damping_n_m_s.len() - 1;
+        if x >= last as f64 {
+            return self.rolling_damping_n_m_s[last] * (x / last as f64).powf(3.5);
+        }
+        let k = x as usize;
+        let f = x - k as f64;
+        self.rolling_damping_n_m_s[k] * (1.0 - f) + self.rolling_damping_n_m_s[k + 1] * f
+    }
+
     /// Radial load for a radial displacement (linear between points; beyond the table the
     /// Hertzian δ^1.5 law from its last point; zero for none). Allocation-free.
     pub fn force_n(&self, deflection_m: f64) -> f64 {

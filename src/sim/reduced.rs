@@ -92,6 +92,7 @@ pub struct SeriesContact {
     step_m: f64,
     force_n: Vec<f64>,
     ball_deflection_m: Vec<f64>,
+    rolling_damping_n_m_s: Vec<f64>,
 }
 
 /// [`SeriesContact`] tables at evenly spaced inner-race speeds (the balls' centrifugal force
@@ -136,6 +137,7 @@ impl SeriesContactSet {
             force_n: mix(a.force_n, b.force_n),
             stiffness_n_m: mix(a.stiffness_n_m, b.stiffness_n_m),
             ball_deflection_m: mix(a.ball_deflection_m, b.ball_deflection_m),
+            rolling_damping_n_m_s: mix(a.rolling_damping_n_m_s, b.rolling_damping_n_m_s),
         }
     }
 }
@@ -149,6 +151,8 @@ pub struct SeriesPoint {
     pub stiffness_n_m: f64,
     /// The ball set's share of the overlap (the inner race's offset from the outer race).
     pub ball_deflection_m: f64,
+    /// The ball set's rolling damping at that deflection ([`BallSetTable::rolling_damping_n_m_s`]).
+    pub rolling_damping_n_m_s: f64,
 }
 
 impl SeriesContact {
@@ -201,11 +205,16 @@ impl SeriesContact {
                 0.5 * (lo + hi)
             })
             .collect();
-        let ball_deflection_m = force_n.iter().map(|&f| ball_deflection(f)).collect();
+        let ball_deflection_m: Vec<f64> = force_n.iter().map(|&f| ball_deflection(f)).collect();
+        let rolling_damping_n_m_s = ball_deflection_m
+            .iter()
+            .map(|&d| balls.rolling_damping_n_m_s(d))
+            .collect();
         Self {
             step_m,
             force_n,
             ball_deflection_m,
+            rolling_damping_n_m_s,
         }
     }
 
@@ -225,6 +234,8 @@ impl SeriesContact {
             stiffness_n_m: slope,
             ball_deflection_m: self.ball_deflection_m[k]
                 + (self.ball_deflection_m[k + 1] - self.ball_deflection_m[k]) * f,
+            rolling_damping_n_m_s: self.rolling_damping_n_m_s[k]
+                + (self.rolling_damping_n_m_s[k + 1] - self.rolling_damping_n_m_s[k]) * f,
         }
     }
 }
@@ -334,6 +345,10 @@ struct Held {
     friction_coefficient: [f64; BEARINGS],
     inner_speed_rad_s: [f64; BEARINGS],
     drag_n_m: [f64; BEARINGS],
+    /// Tangential force of the rolling damping on the journal, along t, and its torque on the
+    /// inner race.
+    rolling_force_n: [f64; BEARINGS],
+    rolling_torque_n_m: [f64; BEARINGS],
     amb_force_n: [[f64; 2]; BEARINGS],
     drive_torque_n_m: f64,
 }
@@ -359,6 +374,7 @@ pub struct ReducedModel {
     journal_radius_m: f64,
     bore_radius_m: f64,
     inner_inertia_kg_m2: f64,
+    cage_ratio: f64,
     drag: DragTorque,
     series: SeriesContactSet,
     damping_s_m: f64,
@@ -540,6 +556,7 @@ impl ReducedModel {
             journal_radius_m: b.bore_diameter_m / 2.0 - ab.radial_clearance_m,
             bore_radius_m: bearing.bore_radius_m,
             inner_inertia_kg_m2: bearing.inner_race_inertia_kg_m2,
+            cage_ratio: bearing.cage_ratio,
             drag: bearing.drag,
             series,
             damping_s_m: ab.contact_damping_s_m,
@@ -919,6 +936,7 @@ impl ReducedModel {
         let mut friction_n = [0.0; BEARINGS];
         let mut slip_m_s = [0.0; BEARINGS];
         let mut drag_n_m = [0.0; BEARINGS];
+        let mut rolling_power_w = [0.0; BEARINGS];
         for b in 0..BEARINGS {
             let st = &self.stations[b];
             let j = [state.rotor[st.ix], state.rotor[st.iy]];
@@ -928,11 +946,22 @@ impl ReducedModel {
             let c = self.normal_force(j, vj, held.outer_xy_m[b], held.outer_v_m_s[b], omega_i);
             drag_n_m[b] = held.drag_n_m[b];
             held.friction_coefficient[b] = 0.0;
+            held.rolling_force_n[b] = 0.0;
+            held.rolling_torque_n_m[b] = 0.0;
             if c.normal_n <= 0.0 {
                 continue;
             }
             let t = [-c.nrm[1], c.nrm[0]];
             let vo = held.outer_v_m_s[b];
+            // Rolling damping of the ball set: the load direction turns at φ̇ = t·ḋ/r, the cage
+            // at c_r ω_i; D = ½ H (c_r ω_i − φ̇)² pushes the journal along t by H ω_rel/r and
+            // brakes the inner race by H ω_rel c_r.
+            let whirl_rad_s = (t[0] * (vj[0] - vo[0]) + t[1] * (vj[1] - vo[1])) / c.radius_m;
+            let relative_rad_s = self.cage_ratio * omega_i - whirl_rad_s;
+            held.rolling_force_n[b] = c.rolling_damping_n_m_s * relative_rad_s / c.radius_m;
+            held.rolling_torque_n_m[b] =
+                -c.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio;
+            rolling_power_w[b] = c.rolling_damping_n_m_s * relative_rad_s * relative_rad_s;
             // The inner race sits at the outer race plus the ball deflection along the normal,
             // so it turns with the normal: of the journal's tangential speed over the outer
             // race, the share (r − δ_balls)/r is relative to the inner race.
@@ -948,7 +977,8 @@ impl ReducedModel {
                 + self.bore_radius_m.powi(2) / self.inner_inertia_kg_m2;
             let free_accel = self.journal_radius_m * held.drive_torque_n_m
                 / self.polar_inertia_kg_m2
-                - self.bore_radius_m * drag_n_m[b] / self.inner_inertia_kg_m2;
+                - self.bore_radius_m * (drag_n_m[b] + held.rolling_torque_n_m[b])
+                    / self.inner_inertia_kg_m2;
             let f = implicit_friction_n(
                 &self.friction,
                 c.normal_n,
@@ -988,9 +1018,10 @@ impl ReducedModel {
         // Inner-race spins, heat, and the outer races (linearly implicit) against the new
         // journal positions.
         for (b, bs) in state.bearings.iter_mut().enumerate() {
-            bs.inner_speed_rad_s +=
-                h * (self.bore_radius_m * friction_n[b] + drag_n_m[b]) / self.inner_inertia_kg_m2;
-            bs.heat_j[0] += -drag_n_m[b] * bs.inner_speed_rad_s * h;
+            bs.inner_speed_rad_s += h
+                * (self.bore_radius_m * friction_n[b] + drag_n_m[b] + held.rolling_torque_n_m[b])
+                / self.inner_inertia_kg_m2;
+            bs.heat_j[0] += (-drag_n_m[b] * bs.inner_speed_rad_s + rolling_power_w[b]) * h;
             bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
         }
         for (b, slip) in slip_m_s.iter().enumerate() {
@@ -1044,8 +1075,10 @@ impl ReducedModel {
                 continue;
             }
             let friction = held.friction_coefficient[b] * c.normal_n;
-            w[2 * n + st.ix] += -c.normal_n * c.nrm[0] + friction * c.nrm[1];
-            w[2 * n + st.iy] += -c.normal_n * c.nrm[1] - friction * c.nrm[0];
+            // Along t = (−n_y, n_x): −friction + the rolling damping's push.
+            let tangential = held.rolling_force_n[b] - friction;
+            w[2 * n + st.ix] += -c.normal_n * c.nrm[0] - tangential * c.nrm[1];
+            w[2 * n + st.iy] += -c.normal_n * c.nrm[1] + tangential * c.nrm[0];
             torque -= self.journal_radius_m * friction;
         }
         for a in 0..BEARINGS {
@@ -1099,9 +1132,10 @@ impl ReducedModel {
         // The journal pushes the outer race along the normal, and drags it by friction.
         let friction = held.friction_coefficient[b] * c.normal_n;
         let t = [-c.nrm[1], c.nrm[0]];
+        let tangential = friction - held.rolling_force_n[b];
         let mut force = [
-            c.normal_n * c.nrm[0] + friction * t[0] - k_cage * x[0],
-            c.normal_n * c.nrm[1] + friction * t[1] - k_cage * x[1] - m * self.gravity_m_s2,
+            c.normal_n * c.nrm[0] + tangential * t[0] - k_cage * x[0],
+            c.normal_n * c.nrm[1] + tangential * t[1] - k_cage * x[1] - m * self.gravity_m_s2,
         ];
         if c.normal_n > 0.0 {
             add_radial_stiffness(&mut stiff, c.nrm, c.slope_n_m, c.normal_n / c.radius_m);
@@ -1206,6 +1240,7 @@ fn normal_force(
         slope_n_m: p.stiffness_n_m,
         radius_m: r,
         ball_deflection_m: p.ball_deflection_m,
+        rolling_damping_n_m_s: p.rolling_damping_n_m_s,
         nrm,
     }
 }
@@ -1217,6 +1252,7 @@ struct Contact {
     slope_n_m: f64,
     radius_m: f64,
     ball_deflection_m: f64,
+    rolling_damping_n_m_s: f64,
     nrm: [f64; 2],
 }
 
