@@ -34,6 +34,9 @@ pub struct RtConfig {
     pub cpu: Option<usize>,
     /// Lock the process's memory (mlockall) so the solver never page-faults.
     pub lock_memory: bool,
+    /// Last part of each wait the solver spins instead of sleeping (a sleep on a VM overshoots
+    /// by tens of microseconds; spinning costs CPU, which RT throttling caps at 95%).
+    pub spin_wait_us: f64,
     /// Name of the shared-memory service instance (`touchdown monitor --instance`).
     pub instance: String,
     /// Largest torque of the spindle drive (present while mains power is).
@@ -55,8 +58,9 @@ impl Default for RtConfig {
             log_every_steps: 10,
             log_queue_capacity: 1 << 16,
             fifo_priority: Some(80),
-            cpu: Some(1),
+            cpu: None,
             lock_memory: true,
+            spin_wait_us: 50.0,
             instance: "default".to_string(),
             drive_torque_n_m: 20.0,
             drive_gain_n_m_s: 1.0,
@@ -79,6 +83,7 @@ impl RtConfig {
             positive(&format!("{key}.{name}"), v)?;
         }
         super::non_negative(&format!("{key}.drive_torque_n_m"), self.drive_torque_n_m)?;
+        super::non_negative(&format!("{key}.spin_wait_us"), self.spin_wait_us)?;
         super::non_negative(&format!("{key}.drive_gain_n_m_s"), self.drive_gain_n_m_s)?;
         if !(100.0..=100_000.0).contains(&self.rate_hz) {
             return Err(Invalid::new(

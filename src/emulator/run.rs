@@ -27,9 +27,6 @@ use crate::rt::thread::{RealtimeRequest, apply as apply_realtime};
 use crate::rt::timing::Histogram;
 use crate::scenario::Scenario;
 
-/// Last part of each wait that the wall clock spins rather than sleeps.
-const SPIN_NS: u64 = 60_000;
-
 /// Capacity of the queue to the publisher thread, in samples.
 const PUBLISH_QUEUE: usize = 4096;
 
@@ -255,7 +252,7 @@ pub fn run(
             } else {
                 solve(
                     emulator,
-                    &mut MonotonicClock::new(SPIN_NS),
+                    &mut MonotonicClock::new((rt.spin_wait_us * 1e3).round() as u64),
                     &rt,
                     log_tx,
                     pub_tx,

@@ -291,6 +291,9 @@ pub struct State {
     pub bus: Bus,
     /// Steps since the thermal network's last update.
     pub thermal_steps: u32,
+    /// Energy dissipated so far by the rotor contacts' friction, the ball set's rolling
+    /// damping, and the damper films.
+    pub dissipated_j: [f64; 3],
 }
 
 /// One auxiliary bearing's outputs of a step.
@@ -717,6 +720,7 @@ impl ReducedModel {
             amb: [[AxisState::default(); 2]; BEARINGS],
             bus: Bus::charged(&self.amb),
             thermal_steps: 0,
+            dissipated_j: [0.0; 3],
         }
     }
 
@@ -1023,6 +1027,8 @@ impl ReducedModel {
                 / self.inner_inertia_kg_m2;
             bs.heat_j[0] += (-drag_n_m[b] * bs.inner_speed_rad_s + rolling_power_w[b]) * h;
             bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
+            state.dissipated_j[0] += (friction_n[b] * slip_m_s[b]).abs() * h;
+            state.dissipated_j[1] += rolling_power_w[b] * h;
         }
         for (b, slip) in slip_m_s.iter().enumerate() {
             let sfd = self.advance_outer(state, held, b, h);
@@ -1198,6 +1204,7 @@ impl ReducedModel {
         for (k, f) in film_force.iter_mut().enumerate() {
             *f -= damping[k][0] * v_new[0] + damping[k][1] * v_new[1];
         }
+        state.dissipated_j[2] -= (film_force[0] * v_new[0] + film_force[1] * v_new[1]) * h;
         film_force
     }
 
