@@ -40,6 +40,7 @@ fn bench(c: &mut Criterion) {
         levitation_enabled: true,
         drive_enabled: true,
         speed_setpoint_rad_s: speed,
+        brake: false,
     };
     let mut out = Outputs::default();
     let mut state = levitated.clone();

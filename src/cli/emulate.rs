@@ -40,6 +40,9 @@ pub struct EmulateArgs {
     /// One JSON object on stdout instead of the report.
     #[arg(long)]
     pub json: bool,
+    /// Write the scenario's verdict as JUnit XML.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
 }
 
 fn read_attachment(path: &std::path::Path) -> Result<(String, Vec<u8>), CliError> {
@@ -121,13 +124,31 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
     } else {
         print_stdout(&text_report(&config, &report))?;
     }
+    if let (Some(path), Some(v)) = (&args.junit, &report.verdict) {
+        std::fs::write(path, v.junit_xml()).map_err(|cause| CliError::Write {
+            path: path.clone(),
+            cause,
+        })?;
+    }
     if let Some(e) = report.log.error {
         return Err(CliError::Failed(format!(
             "the log {} is incomplete: {e}",
             report.log.path
         )));
     }
-    Ok(())
+    match &report.verdict {
+        Some(v) if !v.pass => Err(CliError::Failed(format!(
+            "scenario \"{}\" failed: {}",
+            v.scenario,
+            v.checks
+                .iter()
+                .filter(|c| !c.pass)
+                .map(|c| format!("{} (expected {}; got {})", c.name, c.expected, c.actual))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ))),
+        _ => Ok(()),
+    }
 }
 
 fn text_report(config: &MachineConfig, r: &RunReport) -> String {
@@ -177,6 +198,24 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
         "log: {} ({} messages, {} dropped, {} bytes)",
         r.log.path, r.log.messages, r.log.dropped, r.log.bytes
     );
+    if let Some(v) = &r.verdict {
+        let _ = writeln!(
+            t,
+            "verdict: {} ({})",
+            if v.pass { "PASS" } else { "FAIL" },
+            v.scenario
+        );
+        for c in &v.checks {
+            let _ = writeln!(
+                t,
+                "  {} {}: expected {}; got {}",
+                if c.pass { "ok  " } else { "FAIL" },
+                c.name,
+                c.expected,
+                c.actual
+            );
+        }
+    }
     if let Some(s) = &r.shm.service {
         let _ = writeln!(
             t,

@@ -43,6 +43,8 @@ pub struct RtConfig {
     pub drive_torque_n_m: f64,
     /// Proportional gain of the drive's speed loop.
     pub drive_gain_n_m_s: f64,
+    /// Torque of the spindle brake.
+    pub brake_torque_n_m: f64,
 }
 
 impl Default for RtConfig {
@@ -64,6 +66,7 @@ impl Default for RtConfig {
             instance: "default".to_string(),
             drive_torque_n_m: 20.0,
             drive_gain_n_m_s: 1.0,
+            brake_torque_n_m: 50.0,
         }
     }
 }
@@ -84,6 +87,7 @@ impl RtConfig {
         }
         super::non_negative(&format!("{key}.drive_torque_n_m"), self.drive_torque_n_m)?;
         super::non_negative(&format!("{key}.spin_wait_us"), self.spin_wait_us)?;
+        super::non_negative(&format!("{key}.brake_torque_n_m"), self.brake_torque_n_m)?;
         super::non_negative(&format!("{key}.drive_gain_n_m_s"), self.drive_gain_n_m_s)?;
         if !(100.0..=100_000.0).contains(&self.rate_hz) {
             return Err(Invalid::new(

@@ -24,6 +24,22 @@ pub enum Command {
     Drive(Option<f64>),
     /// Cut or restore mains power (a test's or an operator's hand on the switch).
     Mains(bool),
+    /// The controller requests a shutdown (CTRL_SHUTDOWN).
+    Shutdown(ShutdownReason),
+    /// Apply or release the spindle brake.
+    Brake(bool),
+}
+
+/// Why the controller shuts the machine down (CTRL_SHUTDOWN's reason).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShutdownReason {
+    /// Its power-loss logic saw power-good fall.
+    PowerLoss,
+    /// An operator asked.
+    Operator,
+    /// A fault it detected.
+    Fault,
 }
 
 /// Where the emulator's records go. Implementations must not block or allocate.
@@ -53,6 +69,14 @@ pub struct DropReport {
     pub max_ball_temp_rise_c: f64,
     /// Spin speed at the end.
     pub final_spin_speed_rpm: f64,
+    /// When the bus first fell below its undervoltage threshold.
+    pub power_good_lost_s: Option<f64>,
+    /// When the controller first requested a shutdown, and why.
+    pub shutdown_s: Option<f64>,
+    /// Its reason.
+    pub shutdown_reason: Option<ShutdownReason>,
+    /// Shutdown request after power-good fell, in milliseconds.
+    pub shutdown_latency_ms: Option<f64>,
 }
 
 /// The emulated machine.
@@ -70,6 +94,9 @@ pub struct Emulator {
     whirl: bool,
     power_loss_s: Option<f64>,
     power_good: bool,
+    power_good_lost_s: Option<f64>,
+    shutdown: Option<(f64, ShutdownReason)>,
+    brake: bool,
     steps: u64,
 }
 
@@ -103,6 +130,7 @@ impl Emulator {
                 levitation_enabled: true,
                 drive_enabled: true,
                 speed_setpoint_rad_s: speed_rad_s,
+                brake: false,
             },
             timeline: scenario.events.clone(),
             next_event: 0,
@@ -114,6 +142,9 @@ impl Emulator {
             whirl: false,
             power_loss_s: None,
             power_good: true,
+            power_good_lost_s: None,
+            shutdown: None,
+            brake: false,
             steps,
         };
         emulator.fill_sample();
@@ -182,6 +213,19 @@ impl Emulator {
                 }
                 self.inputs.powered = on;
             }
+            Command::Shutdown(reason) => {
+                if self.shutdown.is_none() {
+                    self.shutdown = Some((t, reason));
+                }
+                note(EventKind::Command);
+            }
+            Command::Brake(on) => {
+                if on != self.brake {
+                    note(EventKind::Command);
+                }
+                self.brake = on;
+                self.inputs.brake = on;
+            }
         }
     }
 
@@ -217,6 +261,7 @@ impl Emulator {
             outbox.thermal(&t);
         }
         if self.power_good && !self.out.power_good {
+            self.power_good_lost_s.get_or_insert(self.state.time_s);
             outbox.event(Event {
                 sim_time_s: self.state.time_s,
                 kind: EventKind::PowerGoodLost,
@@ -338,6 +383,13 @@ impl Emulator {
             whirl_ratio: summary.whirl_ratio,
             max_ball_temp_rise_c: summary.max_ball_temp_rise_c,
             final_spin_speed_rpm: summary.final_spin_speed_rpm,
+            power_good_lost_s: self.power_good_lost_s,
+            shutdown_s: self.shutdown.map(|s| s.0),
+            shutdown_reason: self.shutdown.map(|s| s.1),
+            shutdown_latency_ms: match (self.power_good_lost_s, self.shutdown) {
+                (Some(lost), Some((at, _))) if at >= lost => Some((at - lost) * 1e3),
+                _ => None,
+            },
         }
     }
 }

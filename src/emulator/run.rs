@@ -25,7 +25,7 @@ use crate::rt::shm::{ShmError, StatePublisher};
 use crate::rt::signal::StopFlag;
 use crate::rt::thread::{RealtimeRequest, apply as apply_realtime};
 use crate::rt::timing::Histogram;
-use crate::scenario::Scenario;
+use crate::scenario::{Expectations, Scenario, Verdict};
 
 /// Capacity of the queue to the publisher thread, in samples.
 const PUBLISH_QUEUE: usize = 4096;
@@ -150,6 +150,8 @@ pub struct RunReport {
     pub shm: ShmFigures,
     /// The drop.
     pub drop: DropReport,
+    /// The scenario's verdict, when it has expectations.
+    pub verdict: Option<Verdict>,
     /// The model's error, if it stopped the run.
     pub error: Option<String>,
 }
@@ -291,8 +293,12 @@ pub fn run(
             ..shm
         },
         drop: end.emulator.report(),
+        verdict: None,
         error: end.error.as_ref().map(ToString::to_string),
     };
+    if scenario.expect != Expectations::default() {
+        report.verdict = Some(Verdict::evaluate(scenario, &report.drop));
+    }
     let summary = serde_json::to_value(&report).unwrap_or(serde_json::Value::Null);
     let stats = logged.log.finish(&summary);
     match stats {

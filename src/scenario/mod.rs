@@ -7,7 +7,15 @@
 //! [[events]]
 //! at_s = 0.2
 //! kind = "power_loss"
+//! [expect]
+//! shutdown_within_ms = 5.0      # CTRL_SHUTDOWN at most this long after power-good falls
+//! backward_whirl = false        # the drop must not end in backward whirl
+//! max_contact_force_n = 45000.0
+//! max_ball_temp_rise_c = 30.0
 //! ```
+//!
+//! [`Verdict::evaluate`] holds a run's report to the expectations; the verdict is JSON and
+//! JUnit XML (one test case per expectation).
 
 use std::path::Path;
 
@@ -61,6 +69,25 @@ pub struct Scenario {
     /// The timeline, in any order (run sorted by time; ties in file order).
     #[serde(default)]
     pub events: Vec<TimedEvent>,
+    /// What must follow.
+    #[serde(default)]
+    pub expect: Expectations,
+}
+
+/// What a scenario expects of the run; every key is optional.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expectations {
+    /// The controller requests a shutdown at most this long after power-good falls.
+    pub shutdown_within_ms: Option<f64>,
+    /// The controller detects the drop (requests a shutdown for power loss).
+    pub drop_detected: Option<bool>,
+    /// Whether the drop ends in backward whirl (false: it must not).
+    pub backward_whirl: Option<bool>,
+    /// Largest rotor–inner-race contact force allowed.
+    pub max_contact_force_n: Option<f64>,
+    /// Largest ball temperature rise allowed.
+    pub max_ball_temp_rise_c: Option<f64>,
 }
 
 impl Scenario {
@@ -96,6 +123,16 @@ impl Scenario {
 
     fn validate(&self) -> Result<(), Invalid> {
         positive("duration_s", self.duration_s)?;
+        let e = &self.expect;
+        for (key, v) in [
+            ("expect.shutdown_within_ms", e.shutdown_within_ms),
+            ("expect.max_contact_force_n", e.max_contact_force_n),
+            ("expect.max_ball_temp_rise_c", e.max_ball_temp_rise_c),
+        ] {
+            if let Some(v) = v {
+                positive(key, v)?;
+            }
+        }
         if let Some(v) = self.initial_speed_rpm {
             crate::config::non_negative("initial_speed_rpm", v)?;
         }
@@ -140,4 +177,137 @@ impl Scenario {
             .find(|e| e.kind == EventKind::PowerLoss)
             .map(|e| e.at_s)
     }
+}
+
+/// One expectation held to the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Check {
+    /// Which expectation (its key).
+    pub name: &'static str,
+    /// What was expected.
+    pub expected: String,
+    /// What happened.
+    pub actual: String,
+    /// Whether it holds.
+    pub pass: bool,
+}
+
+/// A scenario's verdict.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// The scenario.
+    pub scenario: String,
+    /// Every expectation, in a fixed order.
+    pub checks: Vec<Check>,
+    /// All hold (true when there are none).
+    pub pass: bool,
+}
+
+impl Verdict {
+    /// Holds `report` to the scenario's expectations.
+    pub fn evaluate(scenario: &Scenario, report: &crate::emulator::DropReport) -> Self {
+        let e = &scenario.expect;
+        let ms = |v: Option<f64>| v.map_or_else(|| "none".to_string(), |v| format!("{v:.3} ms"));
+        let mut checks = Vec::new();
+        if let Some(limit) = e.shutdown_within_ms {
+            let latency = report.shutdown_latency_ms;
+            checks.push(Check {
+                name: "shutdown_within_ms",
+                expected: format!("a shutdown request within {limit} ms of power-good falling"),
+                actual: match (report.power_good_lost_s, latency) {
+                    (None, _) => "power-good never fell".to_string(),
+                    (Some(_), None) => "no shutdown request after power-good fell".to_string(),
+                    (Some(_), l) => format!("shutdown requested after {}", ms(l)),
+                },
+                pass: latency.is_some_and(|l| l <= limit),
+            });
+        }
+        if let Some(want) = e.drop_detected {
+            let detected = report.touchdown_time_s.is_some()
+                && report.shutdown_reason == Some(crate::emulator::ShutdownReason::PowerLoss);
+            checks.push(Check {
+                name: "drop_detected",
+                expected: format!("drop detected by the controller: {want}"),
+                actual: format!(
+                    "touchdown {}, shutdown reason {:?}",
+                    report
+                        .touchdown_time_s
+                        .map_or("none".to_string(), |t| format!("at {t:.4} s")),
+                    report.shutdown_reason
+                ),
+                pass: detected == want,
+            });
+        }
+        if let Some(want) = e.backward_whirl {
+            checks.push(Check {
+                name: "backward_whirl",
+                expected: format!("backward whirl: {want}"),
+                actual: format!(
+                    "backward whirl: {} (whirl ratio {:.3})",
+                    report.backward_whirl, report.whirl_ratio
+                ),
+                pass: report.backward_whirl == want,
+            });
+        }
+        if let Some(limit) = e.max_contact_force_n {
+            checks.push(Check {
+                name: "max_contact_force_n",
+                expected: format!("peak contact force at most {limit} N"),
+                actual: format!("{:.0} N", report.max_contact_force_n),
+                pass: report.max_contact_force_n <= limit,
+            });
+        }
+        if let Some(limit) = e.max_ball_temp_rise_c {
+            checks.push(Check {
+                name: "max_ball_temp_rise_c",
+                expected: format!("ball temperature rise at most {limit} °C"),
+                actual: format!("{:.2} °C", report.max_ball_temp_rise_c),
+                pass: report.max_ball_temp_rise_c <= limit,
+            });
+        }
+        Self {
+            scenario: scenario.name.clone(),
+            pass: checks.iter().all(|c| c.pass),
+            checks,
+        }
+    }
+
+    /// The verdict as JUnit XML: one test suite, one test case per expectation, a `<failure>`
+    /// with the expected and actual values for each that fails.
+    pub fn junit_xml(&self) -> String {
+        let failures = self.checks.iter().filter(|c| !c.pass).count();
+        let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+        x += &format!(
+            "<testsuites tests=\"{}\" failures=\"{failures}\">\n  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\">\n",
+            self.checks.len(),
+            xml_escape(&self.scenario),
+            self.checks.len()
+        );
+        for c in &self.checks {
+            x += &format!(
+                "    <testcase classname=\"touchdown.scenario\" name=\"{}\">",
+                xml_escape(c.name)
+            );
+            if c.pass {
+                x += "</testcase>\n";
+            } else {
+                x += &format!(
+                    "\n      <failure message=\"{}\">expected {}; got {}</failure>\n    </testcase>\n",
+                    xml_escape(&c.actual),
+                    xml_escape(&c.expected),
+                    xml_escape(&c.actual)
+                );
+            }
+        }
+        x += "  </testsuite>\n</testsuites>\n";
+        x
+    }
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&apos;")
 }

@@ -253,6 +253,8 @@ pub struct Inputs {
     pub drive_enabled: bool,
     /// The drive's speed setpoint.
     pub speed_setpoint_rad_s: f64,
+    /// The spindle brake applied (a torque against the spin, with or without power).
+    pub brake: bool,
 }
 
 /// One auxiliary bearing's state.
@@ -397,6 +399,7 @@ pub struct ReducedModel {
     contact_substeps: u32,
     drive_torque_n_m: f64,
     drive_gain_n_m_s: f64,
+    brake_torque_n_m: f64,
     transform: DMatrix<f64>,
     /// Full-model DOF of each boundary coordinate.
     boundary_full_dofs: Vec<usize>,
@@ -591,6 +594,7 @@ impl ReducedModel {
             contact_substeps,
             drive_torque_n_m: config.rt.drive_torque_n_m,
             drive_gain_n_m_s: config.rt.drive_gain_n_m_s,
+            brake_torque_n_m: config.rt.brake_torque_n_m,
             transform: red.transform.clone(),
             boundary_full_dofs: boundary
                 .iter()
@@ -796,6 +800,11 @@ impl ReducedModel {
         } else {
             0.0
         };
+        if inputs.brake {
+            // Faded in below 1 rad/s so that the brake holds the rotor instead of reversing it.
+            let fade = (state.spin_speed_rad_s / 1.0).clamp(-1.0, 1.0);
+            held.drive_torque_n_m -= self.brake_torque_n_m * fade;
+        }
         // Substeps: fine where a journal is in contact or may reach it within the step.
         let near = (0..BEARINGS).any(|b| {
             let (g, closing) = self.gap_and_closing(state, b);
@@ -1361,6 +1370,7 @@ pub fn drop_summary(
         levitation_enabled: false,
         drive_enabled: false,
         speed_setpoint_rad_s: 0.0,
+        brake: false,
     };
     let steps = (drop.duration_s / model.step_s()).round() as u64;
     let mut tracker = WhirlTracker::new(

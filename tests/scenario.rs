@@ -1,0 +1,196 @@
+//! Scenarios: parsing with key paths in the errors, the verdict against expectations, and the
+//! JUnit XML read back by an independent XML parser (Python's `xml.etree`).
+
+mod common;
+
+use std::process::Command;
+
+use touchdown::config::Source;
+use touchdown::emulator::{DropReport, ShutdownReason};
+use touchdown::scenario::{Scenario, Verdict};
+
+fn parse(text: &str) -> Result<Scenario, String> {
+    Scenario::from_toml_str(text, Source::BuiltIn).map_err(|e| e.to_string())
+}
+
+#[test]
+fn bad_scenarios_name_the_key() {
+    let cases = [
+        (
+            "name = \"x\"\nduration_s = 1.0\n[expect]\nmax_force_n = 3.0\n",
+            "max_force_n",
+        ),
+        (
+            "name = \"x\"\nduration_s = 1.0\n[[events]]\nat_s = 0.5\nkind = \"spin_to\"\n",
+            "events[0].speed_rpm",
+        ),
+        (
+            "name = \"x\"\nduration_s = 1.0\n[[events]]\nat_s = 2.0\nkind = \"power_loss\"\n",
+            "events[0].at_s",
+        ),
+        (
+            "name = \"x\"\nduration_s = 1.0\n[[events]]\nat_s = 0.5\nkind = \"meteor\"\n",
+            "events[0].kind",
+        ),
+        (
+            "name = \"x\"\nduration_s = 1.0\n[expect]\nshutdown_within_ms = -1.0\n",
+            "expect.shutdown_within_ms",
+        ),
+    ];
+    for (text, key) in cases {
+        let e = parse(text).expect_err(text);
+        assert!(e.contains(key), "{e} should name {key}");
+    }
+    let s = parse(
+        "name = \"x\"\nduration_s = 1.0\n[[events]]\nat_s = 0.7\nkind = \"power_restore\"\n[[events]]\nat_s = 0.2\nkind = \"power_loss\"\n",
+    )
+    .expect("valid");
+    assert_eq!(s.power_loss_s(), Some(0.2), "events run in time order");
+}
+
+fn report() -> DropReport {
+    DropReport {
+        power_loss_s: Some(0.2),
+        touchdown_time_s: Some(0.2193),
+        max_contact_force_n: 37_000.0,
+        max_penetration_um: 190.0,
+        backward_whirl: true,
+        whirl_ratio: -0.25,
+        max_ball_temp_rise_c: 13.0,
+        final_spin_speed_rpm: 19_700.0,
+        power_good_lost_s: Some(0.2082),
+        shutdown_s: Some(0.2112),
+        shutdown_reason: Some(ShutdownReason::PowerLoss),
+        shutdown_latency_ms: Some(3.0),
+    }
+}
+
+const EXPECTING: &str = "name = \"a <drop> & 'whirl'\"\nduration_s = 1.0\n[expect]\nshutdown_within_ms = 5.0\ndrop_detected = true\nbackward_whirl = false\nmax_contact_force_n = 40000.0\nmax_ball_temp_rise_c = 20.0\n";
+
+#[test]
+fn the_verdict_holds_each_expectation_at_its_limit() {
+    let scenario = parse(EXPECTING).expect("valid");
+    let v = Verdict::evaluate(&scenario, &report());
+    let by_name = |n: &str| v.checks.iter().find(|c| c.name == n).expect(n).pass;
+    assert!(by_name("shutdown_within_ms"));
+    assert!(by_name("drop_detected"));
+    assert!(!by_name("backward_whirl"), "it whirls, and must not");
+    assert!(by_name("max_contact_force_n"));
+    assert!(by_name("max_ball_temp_rise_c"));
+    assert!(!v.pass);
+
+    let mut late = report();
+    late.shutdown_latency_ms = Some(5.001);
+    late.backward_whirl = false;
+    let v = Verdict::evaluate(&scenario, &late);
+    assert_eq!(
+        v.checks
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name)
+            .collect::<Vec<_>>(),
+        ["shutdown_within_ms"]
+    );
+    let mut none = report();
+    none.shutdown_latency_ms = None;
+    none.shutdown_s = None;
+    none.shutdown_reason = None;
+    none.backward_whirl = false;
+    let v = Verdict::evaluate(&scenario, &none);
+    let failed: Vec<_> = v
+        .checks
+        .iter()
+        .filter(|c| !c.pass)
+        .map(|c| c.name)
+        .collect();
+    assert_eq!(failed, ["shutdown_within_ms", "drop_detected"]);
+    let mut hot = report();
+    hot.backward_whirl = false;
+    hot.max_contact_force_n = 40_000.5;
+    hot.max_ball_temp_rise_c = 20.0;
+    let v = Verdict::evaluate(&scenario, &hot);
+    let failed: Vec<_> = v
+        .checks
+        .iter()
+        .filter(|c| !c.pass)
+        .map(|c| c.name)
+        .collect();
+    assert_eq!(
+        failed,
+        ["max_contact_force_n"],
+        "20.0 °C is within a 20 °C limit"
+    );
+}
+
+#[test]
+fn junit_xml_parses_and_counts_the_failures() {
+    let scenario = parse(EXPECTING).expect("valid");
+    let xml = Verdict::evaluate(&scenario, &report()).junit_xml();
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("verdict.xml");
+    std::fs::write(&path, &xml).expect("write");
+    let script = "import sys, xml.etree.ElementTree as E\nr = E.parse(sys.argv[1]).getroot()\ns = r.find('testsuite')\nprint(s.get('name'), s.get('tests'), s.get('failures'), len(s.findall('testcase')), len(s.findall('testcase/failure')), s.find('testcase/failure') is not None and s.findall('testcase')[2].find('failure') is not None)";
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .arg(&path)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        "a <drop> & 'whirl' 5 1 5 1 True",
+        "{xml}"
+    );
+}
+
+/// With no controller attached nobody requests a shutdown: a scenario that expects one fails
+/// for that reason, exits 1, and its JUnit file says why; the same run without that expectation
+/// passes.
+#[test]
+fn emulate_exits_nonzero_when_a_scenario_fails() {
+    let failing = common::write_temp(
+        "no-controller.toml",
+        "name = \"no controller\"\nduration_s = 0.35\n[[events]]\nat_s = 0.1\nkind = \"power_loss\"\n[expect]\nshutdown_within_ms = 5.0\nmax_contact_force_n = 1.0e6\n",
+    );
+    let dir = tempfile::tempdir().expect("temp dir");
+    let junit = dir.path().join("v.xml");
+    let log = dir.path().join("run.mcap");
+    let out = common::run(&[
+        "emulate",
+        "--virtual-time",
+        "--no-publish",
+        "--scenario",
+        failing.path_str(),
+        "--junit",
+        junit.to_str().expect("utf-8"),
+        "--out",
+        log.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(out.code, 1, "{}{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr.contains("shutdown_within_ms") && out.stderr.contains("no shutdown request"),
+        "{}",
+        out.stderr
+    );
+    let xml = std::fs::read_to_string(&junit).expect("junit written");
+    assert!(xml.contains("failures=\"1\""), "{xml}");
+    let passing = common::write_temp(
+        "no-expectation.toml",
+        "name = \"no controller\"\nduration_s = 0.35\n[[events]]\nat_s = 0.1\nkind = \"power_loss\"\n[expect]\nmax_contact_force_n = 1.0e6\n",
+    );
+    let out = common::run(&[
+        "emulate",
+        "--virtual-time",
+        "--no-publish",
+        "--scenario",
+        passing.path_str(),
+        "--out",
+        log.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    assert!(out.stdout.contains("verdict: PASS"), "{}", out.stdout);
+}
