@@ -7,6 +7,7 @@
 //! - [`rt`]: clocks, the fixed-step loop and its timing statistics.
 //! - [`emulator`] and [`scenario`]: the emulated machine as the solver thread steps it, and the
 //!   timelines of injected events it runs.
+//! - [`rig`]: the reference AMB supervisor the emulator is tested with.
 //! - [`log`], [`plot`] and [`cli`]: the edges: MCAP logs, PNG plots and the command line.
 
 #![deny(missing_docs)]
@@ -17,6 +18,7 @@ pub mod emulator;
 pub mod log;
 pub mod model;
 pub mod plot;
+pub mod rig;
 pub mod rt;
 pub mod scenario;
 pub mod sim;

@@ -1,0 +1,252 @@
+//! The reference AMB supervisor's logic, free of transport and clock: what it does on each
+//! feedback it receives and when its periodic messages are due. The CAN side (frames, the
+//! bridge) feeds it decoded feedback and sends what it returns.
+//!
+//! Power-loss logic: when power-good falls it requests a shutdown for power loss, disables the
+//! amplifiers and the levitation loop and applies the brake (all in the reply to that very
+//! feedback, so its latency is the feedback period plus the transport); it counts each drop (a
+//! contact after a power loss) with the damage the emulator reports for it. A [`Fault`] makes it
+//! misbehave on purpose so that scenario tests are seen to fail when they should.
+
+use serde::Serialize;
+
+/// A deliberate misbehaviour.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Fault {
+    /// Behave.
+    None,
+    /// Never request a shutdown.
+    NoShutdown,
+    /// Request it this much after power-good falls.
+    LateShutdown {
+        /// The delay.
+        delay_ms: f64,
+    },
+    /// Stop sending heartbeats from this time on.
+    StoppedHeartbeat {
+        /// When.
+        after_s: f64,
+    },
+}
+
+/// The supervisor's state, as its heartbeat reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SupervisorState {
+    /// Waiting for the first feedback.
+    Init,
+    /// Levitating and driving.
+    Levitating,
+    /// Power lost: shutdown requested, waiting for the rotor to stop.
+    ShuttingDown,
+    /// The rotor is at rest.
+    Stopped,
+}
+
+/// What the emulator last said (decoded feedback).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Feedback {
+    /// Supervisor's own clock at reception.
+    pub time_s: f64,
+    /// Power-good of the bus.
+    pub power_good: bool,
+    /// Contact at either auxiliary bearing.
+    pub contact: bool,
+    /// Rotor speed.
+    pub speed_rpm: f64,
+    /// Damage of the current drop (Miner fraction), if the emulator reported one.
+    pub drop_damage: Option<f64>,
+}
+
+/// A command message to send.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CommandOut {
+    /// Levitation loop enabled.
+    pub levitation_enable: bool,
+    /// Amplifiers enabled.
+    pub amplifier_enable: bool,
+    /// Brake applied.
+    pub brake: bool,
+    /// Speed setpoint.
+    pub speed_setpoint_rpm: f64,
+}
+
+/// What to send now.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Outgoing {
+    /// A command message (periodic, and at once on a change).
+    pub command: Option<CommandOut>,
+    /// A shutdown request for power loss.
+    pub shutdown: bool,
+    /// A heartbeat with its alive counter and state.
+    pub heartbeat: Option<(u8, SupervisorState)>,
+}
+
+/// One drop the supervisor counted.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DropRecord {
+    /// When power-good fell.
+    pub power_good_lost_s: f64,
+    /// When it requested the shutdown.
+    pub shutdown_s: Option<f64>,
+    /// First contact it saw after the power loss.
+    pub touchdown_s: Option<f64>,
+    /// The damage the emulator reported for this drop (largest seen).
+    pub damage: Option<f64>,
+}
+
+/// Timing of the periodic messages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Periods {
+    /// CTRL_CMD period.
+    pub command_s: f64,
+    /// CTRL_HEARTBEAT period.
+    pub heartbeat_s: f64,
+}
+
+impl Default for Periods {
+    /// The protocol's default rates: commands at 100 Hz, heartbeats at 10 Hz.
+    fn default() -> Self {
+        Self {
+            command_s: 0.01,
+            heartbeat_s: 0.1,
+        }
+    }
+}
+
+/// The reference supervisor.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    fault: Fault,
+    periods: Periods,
+    speed_setpoint_rpm: f64,
+    state: SupervisorState,
+    command: CommandOut,
+    next_command_s: f64,
+    next_heartbeat_s: f64,
+    alive: u8,
+    pending_shutdown_s: Option<f64>,
+    was_power_good: bool,
+    drops: Vec<DropRecord>,
+}
+
+impl Supervisor {
+    /// A supervisor that levitates and drives at `speed_setpoint_rpm`.
+    pub fn new(speed_setpoint_rpm: f64, periods: Periods, fault: Fault) -> Self {
+        Self {
+            fault,
+            periods,
+            speed_setpoint_rpm,
+            state: SupervisorState::Init,
+            command: CommandOut {
+                levitation_enable: true,
+                amplifier_enable: true,
+                brake: false,
+                speed_setpoint_rpm,
+            },
+            next_command_s: 0.0,
+            next_heartbeat_s: 0.0,
+            alive: 0,
+            pending_shutdown_s: None,
+            was_power_good: true,
+            drops: Vec::new(),
+        }
+    }
+
+    /// The state.
+    pub fn state(&self) -> SupervisorState {
+        self.state
+    }
+
+    /// The drops counted so far.
+    pub fn drops(&self) -> &[DropRecord] {
+        &self.drops
+    }
+
+    /// Takes a feedback; returns what to send in reply (the power-loss reaction goes out here).
+    pub fn on_feedback(&mut self, fb: &Feedback) -> Outgoing {
+        if self.state == SupervisorState::Init {
+            self.state = SupervisorState::Levitating;
+        }
+        let mut out = Outgoing::default();
+        if self.was_power_good && !fb.power_good {
+            self.drops.push(DropRecord {
+                power_good_lost_s: fb.time_s,
+                shutdown_s: None,
+                touchdown_s: None,
+                damage: None,
+            });
+            self.state = SupervisorState::ShuttingDown;
+            self.command = CommandOut {
+                levitation_enable: false,
+                amplifier_enable: false,
+                brake: true,
+                speed_setpoint_rpm: 0.0,
+            };
+            out.command = Some(self.command);
+            self.pending_shutdown_s = match self.fault {
+                Fault::NoShutdown => None,
+                Fault::LateShutdown { delay_ms } => Some(fb.time_s + delay_ms * 1e-3),
+                Fault::None | Fault::StoppedHeartbeat { .. } => Some(fb.time_s),
+            };
+        }
+        if !self.was_power_good && fb.power_good && self.state != SupervisorState::Levitating {
+            // Power back: levitate and spin up again.
+            self.state = SupervisorState::Levitating;
+            self.command = CommandOut {
+                levitation_enable: true,
+                amplifier_enable: true,
+                brake: false,
+                speed_setpoint_rpm: self.speed_setpoint_rpm,
+            };
+            out.command = Some(self.command);
+        }
+        self.was_power_good = fb.power_good;
+        if let Some(d) = self.drops.last_mut().filter(|_| !fb.power_good) {
+            if fb.contact && d.touchdown_s.is_none() {
+                d.touchdown_s = Some(fb.time_s);
+            }
+            if let Some(damage) = fb.drop_damage {
+                d.damage = Some(d.damage.map_or(damage, |v: f64| v.max(damage)));
+            }
+        }
+        if self.state == SupervisorState::ShuttingDown && fb.speed_rpm < 1.0 {
+            self.state = SupervisorState::Stopped;
+        }
+        let due = self.poll(fb.time_s);
+        Outgoing {
+            command: out.command.or(due.command),
+            shutdown: due.shutdown,
+            heartbeat: due.heartbeat,
+        }
+    }
+
+    /// What is due at `now_s` without new feedback (periodic messages, a delayed shutdown).
+    pub fn poll(&mut self, now_s: f64) -> Outgoing {
+        let mut out = Outgoing::default();
+        if let Some(at) = self.pending_shutdown_s
+            && now_s >= at
+        {
+            self.pending_shutdown_s = None;
+            out.shutdown = true;
+            if let Some(d) = self.drops.last_mut() {
+                d.shutdown_s = Some(now_s);
+            }
+        }
+        if now_s >= self.next_command_s {
+            self.next_command_s = now_s + self.periods.command_s;
+            out.command = Some(self.command);
+        }
+        let heartbeat_alive = match self.fault {
+            Fault::StoppedHeartbeat { after_s } => now_s < after_s,
+            _ => true,
+        };
+        if heartbeat_alive && now_s >= self.next_heartbeat_s {
+            self.next_heartbeat_s = now_s + self.periods.heartbeat_s;
+            self.alive = self.alive.wrapping_add(1);
+            out.heartbeat = Some((self.alive, self.state));
+        }
+        out
+    }
+}
