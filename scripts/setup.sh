@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what touchdown needs beyond a Rust toolchain, on Debian as root (or with sudo): the
 # font the PNG plots use, and a Python virtual environment (.venv) with the independent tools
-# the tests check against (the `mcap` reader, the `rainflow` counter). Idempotent: installs only what is missing.
+# the tests check against (the `mcap` reader, the `rainflow` counter, the `cantools` CAN codec). Idempotent: installs only what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,8 +26,8 @@ fi
 command -v cargo >/dev/null || { echo "setup: cargo not found: install Rust 1.95 or newer (rustup)" >&2; exit 1; }
 
 # Python oracles for the tests, pinned to the major versions the tests were written against.
-if ! .venv/bin/python -c 'import mcap, rainflow' 2>/dev/null; then
+if ! .venv/bin/python -c 'import mcap, rainflow, cantools' 2>/dev/null; then
   echo "setup: creating .venv with the Python test oracles" >&2
   python3 -m venv .venv
-  .venv/bin/pip install -q --disable-pip-version-check 'mcap>=1.2,<2' 'rainflow>=3.2,<4'
+  .venv/bin/pip install -q --disable-pip-version-check 'mcap>=1.2,<2' 'rainflow>=3.2,<4' 'cantools>=39'
 fi

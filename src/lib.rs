@@ -11,6 +11,7 @@
 
 #![deny(missing_docs)]
 
+pub mod can;
 pub mod cli;
 pub mod config;
 pub mod emulator;

@@ -1,0 +1,608 @@
+//! Typed messages over the DBC layouts of [`Protocol`]: encoding (allocation-free, rounding to
+//! the nearest raw value and saturating at the DBC range), decoding of hostile frames into
+//! [`DecodeError`]s that name the frame, and rolling-counter tracking.
+
+use super::dbc::{MAX_SIGNALS, MessageKind, MessageLayout, Protocol};
+
+/// A classic CAN data frame: 11-bit standard id, up to 8 data bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Frame {
+    /// The 11-bit standard id (extended ids are never a protocol message: unknown on decode).
+    pub id: u32,
+    /// Data length (bytes in use at the start of `data`); more than 8 is a wrong length.
+    pub len: u8,
+    /// Data bytes; those past `len` are zero when encoded and ignored when decoded.
+    pub data: [u8; 8],
+}
+
+/// An encoded frame and how many of its signals saturated at their DBC range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Encoded {
+    /// The frame to send.
+    pub frame: Frame,
+    /// Signals whose value was outside the DBC range (or NaN) and was clamped; 0 normally.
+    pub saturated: u8,
+}
+
+/// A decoded frame: its message and its rolling counter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decoded {
+    /// The message.
+    pub message: Message,
+    /// The frame's 4-bit rolling counter.
+    pub counter: u8,
+}
+
+/// Why a frame could not be decoded. Every variant names the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    /// No protocol message has this id.
+    #[error("CAN frame 0x{id:03X}: unknown id")]
+    UnknownId {
+        /// The frame's id.
+        id: u32,
+    },
+    /// The frame's length is not its message's.
+    #[error("CAN frame 0x{id:03X} ({message}): {got} data bytes, the DBC says {expected}")]
+    WrongLength {
+        /// The frame's id.
+        id: u32,
+        /// Its message.
+        message: &'static str,
+        /// The DBC's length.
+        expected: u8,
+        /// The frame's length.
+        got: u8,
+    },
+    /// A signal's raw value is outside its DBC range (or not one of its enum's values).
+    #[error(
+        "CAN frame 0x{id:03X} ({message}): signal {signal} has raw value {raw}, outside the DBC range {raw_min}..={raw_max}"
+    )]
+    OutOfRange {
+        /// The frame's id.
+        id: u32,
+        /// Its message.
+        message: &'static str,
+        /// The signal.
+        signal: &'static str,
+        /// The raw value found.
+        raw: i64,
+        /// The smallest raw value allowed.
+        raw_min: i64,
+        /// The largest raw value allowed.
+        raw_max: i64,
+    },
+}
+
+/// Which magnetic-bearing plane an [`EmuPos`] is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Bearing {
+    /// Bearing A (`EMU_POS_A`).
+    A,
+    /// Bearing B (`EMU_POS_B`).
+    B,
+}
+
+/// Defines an enum signal's Rust enum with the names its DBC value table must have.
+macro_rules! dbc_enum {
+    ($(#[$doc:meta])* $name:ident { $($(#[$vdoc:meta])* $variant:ident = $raw:literal $dbc:literal,)+ }) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum $name {
+            $($(#[$vdoc])* $variant = $raw,)+
+        }
+
+        impl $name {
+            /// The DBC value table, indexed by raw value (checked when the protocol is built).
+            pub(crate) const DBC_NAMES: [&'static str; [$($raw),+].len()] = [$($dbc),+];
+
+            /// The value of a raw signal value.
+            pub fn from_raw(raw: i64) -> Option<$name> {
+                match raw {
+                    $($raw => Some($name::$variant),)+
+                    _ => None,
+                }
+            }
+
+            /// Its name in the DBC value table.
+            pub fn dbc_name(self) -> &'static str {
+                Self::DBC_NAMES[self as usize]
+            }
+        }
+    };
+}
+
+dbc_enum! {
+    /// The emulator's state (`EMU_HEARTBEAT.State`).
+    EmuState {
+        /// Starting up.
+        Init = 0 "init",
+        /// The rotor is levitated.
+        Levitated = 1 "levitated",
+        /// Levitation lost, the rotor falls toward the auxiliary bearings.
+        Falling = 2 "falling",
+        /// The rotor runs on its auxiliary bearings.
+        OnBearings = 3 "on_bearings",
+        /// The rotor coasts down.
+        CoastingDown = 4 "coasting_down",
+        /// The emulator is in fault.
+        Fault = 5 "fault",
+    }
+}
+
+dbc_enum! {
+    /// Why the controller asks for a shutdown (`CTRL_SHUTDOWN.Reason`).
+    ShutdownReason {
+        /// No reason given.
+        None = 0 "none",
+        /// Mains power is lost.
+        PowerLoss = 1 "power_loss",
+        /// The operator asked.
+        Operator = 2 "operator",
+        /// The controller is in fault.
+        Fault = 3 "fault",
+    }
+}
+
+dbc_enum! {
+    /// The controller's state (`CTRL_HEARTBEAT.State`).
+    CtrlState {
+        /// Starting up.
+        Init = 0 "init",
+        /// Levitating the rotor.
+        Levitating = 1 "levitating",
+        /// Shutting down.
+        ShuttingDown = 2 "shutting_down",
+        /// Stopped.
+        Stopped = 3 "stopped",
+        /// In fault.
+        Fault = 4 "fault",
+    }
+}
+
+/// `EMU_POS_A` / `EMU_POS_B`: rotor displacement at one magnetic-bearing plane (sensor reading).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuPos {
+    /// Which plane (and so which message).
+    pub bearing: Bearing,
+    /// Displacement along x, housing frame.
+    pub x_um: f64,
+    /// Displacement along y, housing frame.
+    pub y_um: f64,
+}
+
+/// `EMU_SPEED`: rotor spin speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuSpeed {
+    /// Spin speed.
+    pub speed_rpm: f64,
+}
+
+/// `EMU_POWER`: DC bus and mains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuPower {
+    /// DC bus voltage.
+    pub bus_voltage_v: f64,
+    /// The bus is above its undervoltage threshold.
+    pub power_good: bool,
+    /// Mains power is present.
+    pub mains_present: bool,
+}
+
+/// `EMU_TOUCHDOWN`: auxiliary-bearing contact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuTouchdown {
+    /// Journal A touches its inner race.
+    pub contact_a: bool,
+    /// Journal B touches its inner race.
+    pub contact_b: bool,
+    /// Backward whirl at either bearing.
+    pub backward_whirl: bool,
+    /// Rotor–inner-race normal force at bearing A.
+    pub force_a_n: f64,
+    /// Rotor–inner-race normal force at bearing B.
+    pub force_b_n: f64,
+}
+
+/// `EMU_AB_HEALTH`: auxiliary-bearing ball temperatures and remaining drops.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuAbHealth {
+    /// Ball temperature of bearing A.
+    pub ball_temp_a_c: f64,
+    /// Ball temperature of bearing B.
+    pub ball_temp_b_c: f64,
+    /// Drops left before failure; saturates at the DBC maximum (65535); 0 = unknown.
+    pub drops_to_failure: u64,
+}
+
+/// `EMU_AB_DAMAGE`: fatigue damage of the current drop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuAbDamage {
+    /// Damage of this drop as a Miner fraction (1 = failure).
+    pub drop_damage_fraction: f64,
+}
+
+/// `EMU_HEARTBEAT`: emulator liveness.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EmuHeartbeat {
+    /// Emulator state.
+    pub state: EmuState,
+    /// Simulated time since the start of the run.
+    pub sim_time_s: f64,
+    /// Solver overruns so far; saturates at the DBC maximum (65535).
+    pub overruns: u64,
+}
+
+/// `CTRL_CMD`: the controller's commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CtrlCmd {
+    /// Enable the levitation loop.
+    pub levitation_enable: bool,
+    /// Enable the amplifiers.
+    pub amplifier_enable: bool,
+    /// Brake the drive.
+    pub brake: bool,
+    /// Lift the rotor off its auxiliary bearings.
+    pub relevitate_request: bool,
+    /// Drive speed setpoint.
+    pub speed_setpoint_rpm: f64,
+}
+
+/// `CTRL_SHUTDOWN`: the controller asks for a shutdown (sent on event).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CtrlShutdown {
+    /// Shutdown requested.
+    pub request: bool,
+    /// Why.
+    pub reason: ShutdownReason,
+}
+
+/// `CTRL_HEARTBEAT`: controller liveness.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CtrlHeartbeat {
+    /// Free-running alive count of the controller.
+    pub alive: u8,
+    /// Controller state.
+    pub state: CtrlState,
+}
+
+/// Any protocol message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Message {
+    /// `EMU_POS_A` or `EMU_POS_B`.
+    EmuPos(EmuPos),
+    /// `EMU_SPEED`.
+    EmuSpeed(EmuSpeed),
+    /// `EMU_POWER`.
+    EmuPower(EmuPower),
+    /// `EMU_TOUCHDOWN`.
+    EmuTouchdown(EmuTouchdown),
+    /// `EMU_AB_HEALTH`.
+    EmuAbHealth(EmuAbHealth),
+    /// `EMU_AB_DAMAGE`.
+    EmuAbDamage(EmuAbDamage),
+    /// `EMU_HEARTBEAT`.
+    EmuHeartbeat(EmuHeartbeat),
+    /// `CTRL_CMD`.
+    CtrlCmd(CtrlCmd),
+    /// `CTRL_SHUTDOWN`.
+    CtrlShutdown(CtrlShutdown),
+    /// `CTRL_HEARTBEAT`.
+    CtrlHeartbeat(CtrlHeartbeat),
+}
+
+/// Physical values in [`MessageKind::signals`] order, padded.
+type Values = [f64; MAX_SIGNALS];
+
+fn flag(on: bool) -> f64 {
+    if on { 1.0 } else { 0.0 }
+}
+
+impl Message {
+    /// Which message it is.
+    pub fn kind(&self) -> MessageKind {
+        match self {
+            Message::EmuPos(EmuPos {
+                bearing: Bearing::A,
+                ..
+            }) => MessageKind::EmuPosA,
+            Message::EmuPos(EmuPos {
+                bearing: Bearing::B,
+                ..
+            }) => MessageKind::EmuPosB,
+            Message::EmuSpeed(_) => MessageKind::EmuSpeed,
+            Message::EmuPower(_) => MessageKind::EmuPower,
+            Message::EmuTouchdown(_) => MessageKind::EmuTouchdown,
+            Message::EmuAbHealth(_) => MessageKind::EmuAbHealth,
+            Message::EmuAbDamage(_) => MessageKind::EmuAbDamage,
+            Message::EmuHeartbeat(_) => MessageKind::EmuHeartbeat,
+            Message::CtrlCmd(_) => MessageKind::CtrlCmd,
+            Message::CtrlShutdown(_) => MessageKind::CtrlShutdown,
+            Message::CtrlHeartbeat(_) => MessageKind::CtrlHeartbeat,
+        }
+    }
+
+    fn values(&self) -> Values {
+        let mut v = [0.0; MAX_SIGNALS];
+        match *self {
+            Message::EmuPos(m) => v[..2].copy_from_slice(&[m.x_um, m.y_um]),
+            Message::EmuSpeed(m) => v[0] = m.speed_rpm,
+            Message::EmuPower(m) => v[..3].copy_from_slice(&[
+                m.bus_voltage_v,
+                flag(m.power_good),
+                flag(m.mains_present),
+            ]),
+            Message::EmuTouchdown(m) => v.copy_from_slice(&[
+                flag(m.contact_a),
+                flag(m.contact_b),
+                flag(m.backward_whirl),
+                m.force_a_n,
+                m.force_b_n,
+            ]),
+            Message::EmuAbHealth(m) => v[..3].copy_from_slice(&[
+                m.ball_temp_a_c,
+                m.ball_temp_b_c,
+                m.drops_to_failure as f64,
+            ]),
+            Message::EmuAbDamage(m) => v[0] = m.drop_damage_fraction,
+            Message::EmuHeartbeat(m) => {
+                v[..3].copy_from_slice(&[f64::from(m.state as u8), m.sim_time_s, m.overruns as f64])
+            }
+            Message::CtrlCmd(m) => v.copy_from_slice(&[
+                flag(m.levitation_enable),
+                flag(m.amplifier_enable),
+                flag(m.brake),
+                flag(m.relevitate_request),
+                m.speed_setpoint_rpm,
+            ]),
+            Message::CtrlShutdown(m) => {
+                v[..2].copy_from_slice(&[flag(m.request), f64::from(m.reason as u8)])
+            }
+            Message::CtrlHeartbeat(m) => {
+                v[..2].copy_from_slice(&[f64::from(m.alive), f64::from(m.state as u8)])
+            }
+        }
+        v
+    }
+
+    /// Encodes the message with rolling counter `counter` (taken modulo 16) into its frame.
+    /// Allocation-free. Values round to the nearest raw value and saturate at the DBC range,
+    /// counted in [`Encoded::saturated`].
+    pub fn encode(&self, counter: u8, protocol: &Protocol) -> Encoded {
+        let layout = protocol.message(self.kind());
+        let mut bits = 0u64;
+        let mut saturated = 0u8;
+        for (signal, value) in layout.signals.iter().zip(self.values()) {
+            saturated += u8::from(signal.write(value, &mut bits));
+        }
+        layout.counter.write(f64::from(counter % 16), &mut bits);
+        let mut data = bits.to_le_bytes();
+        data[usize::from(layout.dlc)..].fill(0);
+        Encoded {
+            frame: Frame {
+                id: u32::from(layout.id),
+                len: layout.dlc,
+                data,
+            },
+            saturated,
+        }
+    }
+}
+
+/// Gives each typed message an `encode` of its own.
+macro_rules! typed_encode {
+    ($($name:ident),+) => {$(
+        impl $name {
+            /// Encodes it with rolling counter `counter` (taken modulo 16): see
+            /// [`Message::encode`].
+            pub fn encode(&self, counter: u8, protocol: &Protocol) -> Encoded {
+                Message::$name(*self).encode(counter, protocol)
+            }
+        }
+    )+};
+}
+
+typed_encode!(
+    EmuPos,
+    EmuSpeed,
+    EmuPower,
+    EmuTouchdown,
+    EmuAbHealth,
+    EmuAbDamage,
+    EmuHeartbeat,
+    CtrlCmd,
+    CtrlShutdown,
+    CtrlHeartbeat
+);
+
+/// A frame's raw signal values, checked against their DBC ranges.
+struct Raw<'a> {
+    layout: &'a MessageLayout,
+    raw: [i64; MAX_SIGNALS],
+}
+
+impl Raw<'_> {
+    fn error(&self, i: usize) -> DecodeError {
+        let (signal, (raw_min, raw_max)) = match (
+            self.layout.kind.signals().get(i),
+            self.layout.signals.get(i),
+        ) {
+            (Some((name, _)), Some(s)) => (*name, (s.raw_min, s.raw_max)),
+            _ => ("?", (0, 0)),
+        };
+        DecodeError::OutOfRange {
+            id: u32::from(self.layout.id),
+            message: self.layout.kind.name(),
+            signal,
+            raw: self.raw.get(i).copied().unwrap_or_default(),
+            raw_min,
+            raw_max,
+        }
+    }
+
+    fn physical(&self, i: usize) -> f64 {
+        match (self.layout.signals.get(i), self.raw.get(i)) {
+            (Some(s), Some(&r)) => s.physical(r),
+            _ => 0.0,
+        }
+    }
+
+    fn flag(&self, i: usize) -> bool {
+        self.raw.get(i).is_some_and(|&r| r != 0)
+    }
+
+    fn count(&self, i: usize) -> Result<u64, DecodeError> {
+        self.raw
+            .get(i)
+            .and_then(|&r| u64::try_from(r).ok())
+            .ok_or_else(|| self.error(i))
+    }
+
+    fn enumerated<T>(&self, i: usize, from_raw: fn(i64) -> Option<T>) -> Result<T, DecodeError> {
+        self.raw
+            .get(i)
+            .and_then(|&r| from_raw(r))
+            .ok_or_else(|| self.error(i))
+    }
+}
+
+impl Protocol {
+    /// Decodes a frame. Any bytes are safe: an unknown id, a wrong length or a raw value outside
+    /// its DBC range is an error naming the frame. The counter is returned, not judged: see
+    /// [`CounterTracker`].
+    pub fn decode(&self, frame: &Frame) -> Result<Decoded, DecodeError> {
+        let kind = self
+            .kind_of(frame.id)
+            .ok_or(DecodeError::UnknownId { id: frame.id })?;
+        let layout = self.message(kind);
+        if frame.len != layout.dlc {
+            return Err(DecodeError::WrongLength {
+                id: frame.id,
+                message: kind.name(),
+                expected: layout.dlc,
+                got: frame.len,
+            });
+        }
+        let mut data = frame.data;
+        data[usize::from(layout.dlc)..].fill(0);
+        let bits = u64::from_le_bytes(data);
+        let mut r = Raw {
+            layout,
+            raw: [0; MAX_SIGNALS],
+        };
+        for (i, (signal, slot)) in layout.signals.iter().zip(r.raw.iter_mut()).enumerate() {
+            *slot = signal.read(bits);
+            if !(signal.raw_min..=signal.raw_max).contains(slot) {
+                return Err(r.error(i));
+            }
+        }
+        // 4 bits (checked when the protocol is built): always 0..=15.
+        let counter = (layout.counter.read(bits) & 0xF) as u8;
+        let message = match kind {
+            MessageKind::EmuPosA | MessageKind::EmuPosB => Message::EmuPos(EmuPos {
+                bearing: if kind == MessageKind::EmuPosA {
+                    Bearing::A
+                } else {
+                    Bearing::B
+                },
+                x_um: r.physical(0),
+                y_um: r.physical(1),
+            }),
+            MessageKind::EmuSpeed => Message::EmuSpeed(EmuSpeed {
+                speed_rpm: r.physical(0),
+            }),
+            MessageKind::EmuPower => Message::EmuPower(EmuPower {
+                bus_voltage_v: r.physical(0),
+                power_good: r.flag(1),
+                mains_present: r.flag(2),
+            }),
+            MessageKind::EmuTouchdown => Message::EmuTouchdown(EmuTouchdown {
+                contact_a: r.flag(0),
+                contact_b: r.flag(1),
+                backward_whirl: r.flag(2),
+                force_a_n: r.physical(3),
+                force_b_n: r.physical(4),
+            }),
+            MessageKind::EmuAbHealth => Message::EmuAbHealth(EmuAbHealth {
+                ball_temp_a_c: r.physical(0),
+                ball_temp_b_c: r.physical(1),
+                drops_to_failure: r.count(2)?,
+            }),
+            MessageKind::EmuAbDamage => Message::EmuAbDamage(EmuAbDamage {
+                drop_damage_fraction: r.physical(0),
+            }),
+            MessageKind::EmuHeartbeat => Message::EmuHeartbeat(EmuHeartbeat {
+                state: r.enumerated(0, EmuState::from_raw)?,
+                sim_time_s: r.physical(1),
+                overruns: r.count(2)?,
+            }),
+            MessageKind::CtrlCmd => Message::CtrlCmd(CtrlCmd {
+                levitation_enable: r.flag(0),
+                amplifier_enable: r.flag(1),
+                brake: r.flag(2),
+                relevitate_request: r.flag(3),
+                speed_setpoint_rpm: r.physical(4),
+            }),
+            MessageKind::CtrlShutdown => Message::CtrlShutdown(CtrlShutdown {
+                request: r.flag(0),
+                reason: r.enumerated(1, ShutdownReason::from_raw)?,
+            }),
+            MessageKind::CtrlHeartbeat => Message::CtrlHeartbeat(CtrlHeartbeat {
+                alive: r
+                    .count(0)
+                    .and_then(|a| u8::try_from(a).map_err(|_| r.error(0)))?,
+                state: r.enumerated(1, CtrlState::from_raw)?,
+            }),
+        };
+        Ok(Decoded { message, counter })
+    }
+}
+
+/// What a frame's rolling counter says about the frames before it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CounterCheck {
+    /// The first frame of its id: nothing to compare with.
+    First,
+    /// One more than the last frame's (15 → 0 included).
+    InSequence,
+    /// Anything else: frames lost (or repeated, or reordered). The tracker resynchronizes on
+    /// `got`, so one lost frame is one jump.
+    Jump {
+        /// The last frame's counter plus one (modulo 16).
+        expected: u8,
+        /// This frame's counter.
+        got: u8,
+    },
+}
+
+/// Tracks the rolling counter of each message id. Fixed size, allocation-free.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct CounterTracker {
+    last: [Option<u8>; MessageKind::ALL.len()],
+}
+
+impl CounterTracker {
+    /// A tracker that has seen no frame.
+    pub fn new() -> CounterTracker {
+        CounterTracker::default()
+    }
+
+    /// Notes a decoded frame's counter and classifies it against the last of its id.
+    pub fn observe(&mut self, decoded: &Decoded) -> CounterCheck {
+        let got = decoded.counter & 0xF;
+        let last = &mut self.last[decoded.message.kind() as usize];
+        let check = match *last {
+            None => CounterCheck::First,
+            Some(previous) => {
+                let expected = (previous + 1) & 0xF;
+                if got == expected {
+                    CounterCheck::InSequence
+                } else {
+                    CounterCheck::Jump { expected, got }
+                }
+            }
+        };
+        *last = Some(got);
+        check
+    }
+}
