@@ -12,6 +12,7 @@
 
 #![deny(missing_docs)]
 
+pub mod can;
 pub mod cli;
 pub mod config;
 pub mod emulator;
