@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: set up, then every unit and integration test in release mode (the physics
-# tests are numerically heavy), then one closing line with the totals.
+# tests are numerically heavy), then the SocketCAN tests on real vcan (inside a throw-away QEMU
+# guest where the kernel has no CAN: rig/vcan-vm.sh), then one closing line with the totals.
+# TOUCHDOWN_SKIP_VCAN=1 leaves out the vcan part.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -9,6 +11,10 @@ trap 'rm -f "$log"' EXIT
 set +e
 cargo test --release --all-targets "$@" 2>&1 | tee "$log"
 status=${PIPESTATUS[0]}
+if [[ $status == 0 && ${TOUCHDOWN_SKIP_VCAN:-0} != 1 ]]; then
+	scripts/test-vcan.sh 2>&1 | tee -a "$log"
+	status=${PIPESTATUS[0]}
+fi
 set -e
 passed=$(grep -oE '^test result: .* ([0-9]+) passed' "$log" | grep -oE '[0-9]+ passed' | awk '{s+=$1} END {print s+0}')
 failed=$(grep -oE '[0-9]+ failed;' "$log" | awk '{s+=$1} END {print s+0}')
