@@ -276,19 +276,12 @@ fn wait_for_growth(path: &Path, limit: Duration) {
 }
 
 /// The reduced model against the high-fidelity drop on the paper's soft-support case (section 8:
-/// outer race on the 1e8 N/m squirrel cage, 0.3 mm gap, 20,000 rpm): the peak contact force
-/// within 15%, the largest penetration within 10% and the same backward-whirl verdict (the
-/// agreement the real-time model is held to).
+/// outer race on the 1e8 N/m squirrel cage, 0.3 mm gap, 20,000 rpm, the default 1 s drop): the
+/// peak contact force within 15%, the largest penetration within 10% and the same backward-whirl
+/// verdict (the agreement the real-time model is held to).
 #[test]
 fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_soft_support() {
-    let out = common::run(&[
-        "validate-reduced",
-        "--cases",
-        "soft",
-        "--duration-s",
-        "0.3",
-        "--json",
-    ]);
+    let out = common::run(&["validate-reduced", "--cases", "soft", "--json"]);
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     let r = json(&out.stdout);
     let case = &r["cases"][0];

@@ -422,6 +422,7 @@ pub struct BallSetTable {
     step_m: f64,
     force_n: Vec<f64>,
     rolling_damping_n_m_s: Vec<f64>,
+    radial_damping_n_s_m: Vec<f64>,
 }
 
 impl BallBearing {
@@ -440,53 +441,64 @@ impl BallBearing {
         let samples = cage_samples.max(1);
         let step_m = max_deflection_m / (points - 1) as f64;
         let pitch = 2.0 * PI / self.ball_count as f64;
-        // Per point: the radial load and the rolling damping H = 1.5 β Σ_j Q_j (∂δ_j/∂ψ)² over
+        // Per point: the radial load, the rolling damping H = 1.5 β Σ_j Q_j (∂δ_j/∂ψ)² over
         // both contacts of every ball (eq. 23-24's damping term as the load zone turns against
-        // the balls at ψ̇: power H ψ̇²), each averaged over the cage angles.
-        let dpsi = 1e-4;
-        let rows: Vec<(f64, f64)> = (0..points)
+        // the balls at ψ̇: power H ψ̇²) and the radial damping 1.5 β Σ_j Q_j (∂δ_j/∂d)² (the same
+        // term as the inner race moves along the load at ḋ: power ∝ ḋ²), each averaged over the
+        // cage angles.
+        let (dpsi, dd) = (1e-4, 1e-4 * step_m);
+        let rows: Vec<(f64, f64, f64)> = (0..points)
             .map(|k| {
                 let d = k as f64 * step_m;
                 let mut force = 0.0;
-                let mut damping = 0.0;
+                let mut rolling = 0.0;
+                let mut radial = 0.0;
                 for c in 0..samples {
-                    let at = |angle: f64| Races {
-                        inner_xy_m: [d, 0.0],
+                    let at = |offset: f64, angle: f64| Races {
+                        inner_xy_m: [offset, 0.0],
                         cage_angle_rad: angle,
                         cage_speed_rad_s: self.cage_ratio * inner_speed_rad_s,
                         ..Races::default()
                     };
                     let angle = pitch * c as f64 / samples as f64;
-                    let (here, there) = (at(angle), at(angle + dpsi));
+                    let here = at(d, angle);
+                    let (turned, pushed) = (at(d, angle + dpsi), at(d + dd, angle));
                     for j in 0..self.ball_count {
                         let (ball, a) = self.equilibrium_ball(&here, j, Ball::default());
-                        let (_, b) = self.equilibrium_ball(&there, j, ball);
+                        let (_, b) = self.equilibrium_ball(&turned, j, ball);
+                        let (_, e) = self.equilibrium_ball(&pushed, j, ball);
                         force -= a.force_on_inner_n[0];
                         let deflection = |q: f64, k: f64| (q.max(0.0) / k).powf(2.0 / 3.0);
-                        for (qa, qb, k) in [
+                        for (qa, qb, qe, k) in [
                             (
                                 a.inner_elastic_n,
                                 b.inner_elastic_n,
+                                e.inner_elastic_n,
                                 self.inner_stiffness_n_m15,
                             ),
                             (
                                 a.outer_elastic_n,
                                 b.outer_elastic_n,
+                                e.outer_elastic_n,
                                 self.outer_stiffness_n_m15,
                             ),
                         ] {
-                            let rate = (deflection(qb, k) - deflection(qa, k)) / dpsi;
-                            damping += 1.5 * self.damping_s_m * qa * rate * rate;
+                            let turning = (deflection(qb, k) - deflection(qa, k)) / dpsi;
+                            let pushing = (deflection(qe, k) - deflection(qa, k)) / dd;
+                            rolling += 1.5 * self.damping_s_m * qa * turning * turning;
+                            radial += 1.5 * self.damping_s_m * qa * pushing * pushing;
                         }
                     }
                 }
-                (force / samples as f64, damping / samples as f64)
+                let n = samples as f64;
+                (force / n, rolling / n, radial / n)
             })
             .collect();
         BallSetTable {
             step_m,
             force_n: rows.iter().map(|r| r.0).collect(),
             rolling_damping_n_m_s: rows.iter().map(|r| r.1).collect(),
+            radial_damping_n_s_m: rows.iter().map(|r| r.2).collect(),
         }
     }
 }
@@ -507,6 +519,23 @@ impl BallSetTable {
         let k = x as usize;
         let f = x - k as f64;
         self.rolling_damping_n_m_s[k] * (1.0 - f) + self.rolling_damping_n_m_s[k + 1] * f
+    }
+
+    /// Radial damping at a radial displacement: the balls' contact damping (eq. 23-24) as the
+    /// inner race moves along the load at ḋ is this times ḋ (linear between points; beyond the
+    /// table ∝ δ^1.5, from Q ∝ δ^1.5 with ∂δ_j/∂d of order one).
+    pub fn radial_damping_n_s_m(&self, deflection_m: f64) -> f64 {
+        if deflection_m <= 0.0 {
+            return 0.0;
+        }
+        let x = deflection_m / self.step_m;
+        let last = self.radial_damping_n_s_m.len() - 1;
+        if x >= last as f64 {
+            return self.radial_damping_n_s_m[last] * (x / last as f64).powf(1.5);
+        }
+        let k = x as usize;
+        let f = x - k as f64;
+        self.radial_damping_n_s_m[k] * (1.0 - f) + self.radial_damping_n_s_m[k + 1] * f
     }
 
     /// Radial load for a radial displacement (linear between points; beyond the table the

@@ -6,8 +6,14 @@
 //!   magnetic-bearing nodes as boundary, gyroscopic coupling (eq. 42), unbalance, gravity, spin.
 //! - Auxiliary bearing: the inner race quasi-static, so the rotor–inner-race line contact (eq. 36)
 //!   and the quasi-static ball set ([`BallSetTable`]) act in series as one radial spring between
-//!   journal and outer race, tabulated once ([`SeriesContact`]); Hunt–Crossley damping as eq. 36.
-//!   Only the normal load deflects the ball set (the friction load it transmits does not).
+//!   journal and outer race, tabulated once ([`SeriesContact`]), with each contact's
+//!   Hunt–Crossley damping (eq. 23, 24, 36) on its own share of the overlap rate.
+//!   The massless inner race is in equilibrium under the journal's normal and friction forces
+//!   (eq. 25, 33-34) and the ball set's, so the ball set deflects along their resultant: the
+//!   inner race sits off the journal–outer-race line by δ_balls sin γ (tan γ = F_t/F_N), which
+//!   tilts the contact normal and gives the normal force a tangential component against the
+//!   friction ([`normal_force`]). The balls' contact damping as the load zone turns against the
+//!   cage is kept as a rolling damping ([`BallSetTable::rolling_damping_n_m_s`]).
 //! - Friction: the Stribeck law (eq. 39-41) on the slip of journal over inner race. Near stick its
 //!   slope makes the slip relax in well under a microsecond, so the friction force of a substep
 //!   is solved implicitly: F = F_N μ(v + h a − h F/m_slip), with m_slip the slip's effective mass
@@ -16,7 +22,8 @@
 //! - Outer race: fixed, on its squirrel cage, or on the cage in the damper, with the film from the
 //!   FE-built coefficient table ([`SfdTable`], eq. 9-12) and the housing contact past the film.
 //!   Its mass with the added mass is small next to the film damping and the contact stiffness,
-//!   so it advances by a linearly implicit Euler step.
+//!   so it advances by a linearly implicit step (springs by the trapezoidal rule, the film's
+//!   damping implicit).
 //! - Thermal network (eq. 43-48) at its own, slower rate on the mean heat of the interval.
 //! - Magnetic bearings ([`crate::model::amb`]), their bus and the spindle drive, held over a step
 //!   (the digital controller's zero-order hold).
@@ -86,12 +93,19 @@ pub enum ReducedError {
 
 /// Rotor–inner-race line contact in series with the quasi-static ball set, tabulated: the
 /// normal force for the radial overlap g = |journal − outer race| − clearance, with
-/// g(F) = (F/K_l)^0.9 + δ_balls(F) (eq. 36 and the ball set's load–deflection curve).
+/// g(F) = (F/K_l)^0.9 + δ_balls(F) (eq. 36 and the ball set's load–deflection curve), and the
+/// stack's contact damping. Each contact damps its own deflection rate (eq. 23, 24, 36), and of
+/// an overlap rate ġ the line contact takes s_l ġ and the ball set s_b ġ (s_l + s_b = 1, the
+/// shares of the compliance), so the stack dissipates c ġ² with
+/// c = 1.5 β F s_l² + C_balls s_b² ([`BallSetTable::radial_damping_n_s_m`]): well below the
+/// 1.5 β F of a single contact, as the ball set's two contacts per ball split its share again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeriesContact {
     step_m: f64,
     force_n: Vec<f64>,
     ball_deflection_m: Vec<f64>,
+    ball_share: Vec<f64>,
+    damping_n_s_m: Vec<f64>,
     rolling_damping_n_m_s: Vec<f64>,
 }
 
@@ -116,7 +130,7 @@ impl SeriesContactSet {
         let rows = (0..rows)
             .map(|k| {
                 let balls = bearing.ball_set_table(200e-6, 101, 2, k as f64 * speed_step_rad_s);
-                SeriesContact::new(line_stiffness, &balls, 400e-6, 401)
+                SeriesContact::new(line_stiffness, bearing.damping_s_m, &balls, 400e-6, 401)
             })
             .collect();
         Self {
@@ -137,6 +151,8 @@ impl SeriesContactSet {
             force_n: mix(a.force_n, b.force_n),
             stiffness_n_m: mix(a.stiffness_n_m, b.stiffness_n_m),
             ball_deflection_m: mix(a.ball_deflection_m, b.ball_deflection_m),
+            ball_share: mix(a.ball_share, b.ball_share),
+            damping_n_s_m: mix(a.damping_n_s_m, b.damping_n_s_m),
             rolling_damping_n_m_s: mix(a.rolling_damping_n_m_s, b.rolling_damping_n_m_s),
         }
     }
@@ -151,14 +167,20 @@ pub struct SeriesPoint {
     pub stiffness_n_m: f64,
     /// The ball set's share of the overlap (the inner race's offset from the outer race).
     pub ball_deflection_m: f64,
+    /// The ball set's share of an overlap change, s_b = dδ_balls/dg.
+    pub ball_share: f64,
+    /// The stack's contact damping: the normal force is F + c ġ.
+    pub damping_n_s_m: f64,
     /// The ball set's rolling damping at that deflection ([`BallSetTable::rolling_damping_n_m_s`]).
     pub rolling_damping_n_m_s: f64,
 }
 
 impl SeriesContact {
-    /// Tabulates up to `max_overlap_m` at `points` overlaps by inverting g(F) (bisection on F).
+    /// Tabulates up to `max_overlap_m` at `points` overlaps by inverting g(F) (bisection on F),
+    /// with β = `line_damping_s_m` in the line contact (eq. 36).
     pub fn new(
         line_stiffness: f64,
+        line_damping_s_m: f64,
         balls: &crate::model::ball_bearing::BallSetTable,
         max_overlap_m: f64,
         points: usize,
@@ -206,6 +228,21 @@ impl SeriesContact {
             })
             .collect();
         let ball_deflection_m: Vec<f64> = force_n.iter().map(|&f| ball_deflection(f)).collect();
+        let last = points - 1;
+        let ball_share: Vec<f64> = (0..points)
+            .map(|k| {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(last));
+                ((ball_deflection_m[b] - ball_deflection_m[a]) / ((b - a) as f64 * step_m))
+                    .clamp(0.0, 1.0)
+            })
+            .collect();
+        let damping_n_s_m = (0..points)
+            .map(|k| {
+                let (s_b, s_l) = (ball_share[k], 1.0 - ball_share[k]);
+                1.5 * line_damping_s_m * force_n[k] * s_l * s_l
+                    + balls.radial_damping_n_s_m(ball_deflection_m[k]) * s_b * s_b
+            })
+            .collect();
         let rolling_damping_n_m_s = ball_deflection_m
             .iter()
             .map(|&d| balls.rolling_damping_n_m_s(d))
@@ -214,12 +251,14 @@ impl SeriesContact {
             step_m,
             force_n,
             ball_deflection_m,
+            ball_share,
+            damping_n_s_m,
             rolling_damping_n_m_s,
         }
     }
 
-    /// Force, slope and ball deflection at overlap `g_m` (linear between points, the last
-    /// interval's slope beyond the table, zero without overlap).
+    /// Force, slope, ball deflection and damping at overlap `g_m` (linear between points, the
+    /// last interval's slopes beyond the table, zero without overlap).
     pub fn at(&self, g_m: f64) -> SeriesPoint {
         if g_m <= 0.0 {
             return SeriesPoint::default();
@@ -229,13 +268,14 @@ impl SeriesContact {
         let k = (x as usize).min(last - 1);
         let f = g_m / self.step_m - k as f64;
         let slope = (self.force_n[k + 1] - self.force_n[k]) / self.step_m;
+        let lerp = |v: &[f64]| v[k] + (v[k + 1] - v[k]) * f;
         SeriesPoint {
             force_n: self.force_n[k] + slope * f * self.step_m,
             stiffness_n_m: slope,
-            ball_deflection_m: self.ball_deflection_m[k]
-                + (self.ball_deflection_m[k + 1] - self.ball_deflection_m[k]) * f,
-            rolling_damping_n_m_s: self.rolling_damping_n_m_s[k]
-                + (self.rolling_damping_n_m_s[k + 1] - self.rolling_damping_n_m_s[k]) * f,
+            ball_deflection_m: lerp(&self.ball_deflection_m),
+            ball_share: lerp(&self.ball_share),
+            damping_n_s_m: lerp(&self.damping_n_s_m),
+            rolling_damping_n_m_s: lerp(&self.rolling_damping_n_m_s),
         }
     }
 }
@@ -826,6 +866,7 @@ impl ReducedModel {
                 bs.outer_xy_m,
                 bs.outer_v_m_s,
                 bs.inner_speed_rad_s,
+                0.0,
             );
             held.drag_n_m[b] = self.drag.total_n_m(bs.inner_speed_rad_s, c.normal_n, 0.0);
         }
@@ -918,7 +959,8 @@ impl ReducedModel {
     }
 
     /// Contact geometry and normal force at a journal position and velocity against a held
-    /// outer race.
+    /// outer race, with the inner race carrying friction `friction_ratio` × the normal force.
+    #[allow(clippy::too_many_arguments)]
     fn normal_force(
         &self,
         j: [f64; 2],
@@ -926,16 +968,17 @@ impl ReducedModel {
         o: [f64; 2],
         vo: [f64; 2],
         inner_speed_rad_s: f64,
+        friction_ratio: f64,
     ) -> Contact {
         normal_force(
             &self.series,
             self.clearance_m,
-            self.damping_s_m,
             j,
             vj,
             o,
             vo,
             inner_speed_rad_s,
+            friction_ratio,
         )
     }
 
@@ -956,51 +999,61 @@ impl ReducedModel {
             let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
             let omega_i = state.bearings[b].inner_speed_rad_s;
             held.inner_speed_rad_s[b] = omega_i;
-            let c = self.normal_force(j, vj, held.outer_xy_m[b], held.outer_v_m_s[b], omega_i);
             drag_n_m[b] = held.drag_n_m[b];
             held.friction_coefficient[b] = 0.0;
             held.rolling_force_n[b] = 0.0;
             held.rolling_torque_n_m[b] = 0.0;
-            if c.normal_n <= 0.0 {
-                continue;
+            // The normal's tilt depends on the friction the inner race carries: a first pass
+            // without it gives the friction ratio, the second the friction of the tilted contact
+            // (the normal force is the same in both).
+            let mut friction_ratio = 0.0;
+            for _ in 0..2 {
+                let c = self.normal_force(
+                    j,
+                    vj,
+                    held.outer_xy_m[b],
+                    held.outer_v_m_s[b],
+                    omega_i,
+                    friction_ratio,
+                );
+                if c.normal_n <= 0.0 {
+                    break;
+                }
+                let t = [-c.nrm[1], c.nrm[0]];
+                // Rolling damping of the ball set: the load direction turns at φ̇, the cage at
+                // c_r ω_i; D = ½ H (c_r ω_i − φ̇)² pushes the journal along t by H ω_rel/A and
+                // brakes the inner race by H ω_rel c_r.
+                let relative_rad_s = self.cage_ratio * omega_i - c.whirl_rad_s;
+                held.rolling_force_n[b] = c.rolling_damping_n_m_s * relative_rad_s / c.radius_m;
+                held.rolling_torque_n_m[b] =
+                    -c.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio;
+                rolling_power_w[b] = c.rolling_damping_n_m_s * relative_rad_s * relative_rad_s;
+                // Slip (eq. 41): the journal's tangential speed over the inner race's centre,
+                // which turns with the normal at the inner race's distance, then the surfaces.
+                let slip = c.inner_distance_m * c.whirl_rad_s
+                    + state.spin_speed_rad_s * self.journal_radius_m
+                    - omega_i * self.bore_radius_m;
+                let mb = &st.minv_block;
+                let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
+                    + t[1] * (mb[1][0] * t[0] + mb[1][1] * t[1]);
+                let inv_slip_mass = inv_lateral
+                    + self.journal_radius_m.powi(2) / self.polar_inertia_kg_m2
+                    + self.bore_radius_m.powi(2) / self.inner_inertia_kg_m2;
+                let free_accel = self.journal_radius_m * held.drive_torque_n_m
+                    / self.polar_inertia_kg_m2
+                    - self.bore_radius_m * (drag_n_m[b] + held.rolling_torque_n_m[b])
+                        / self.inner_inertia_kg_m2;
+                let f = implicit_friction_n(
+                    &self.friction,
+                    c.normal_n,
+                    slip + h * free_accel,
+                    h * inv_slip_mass,
+                );
+                friction_ratio = f / c.normal_n;
+                held.friction_coefficient[b] = friction_ratio;
+                friction_n[b] = f;
+                slip_m_s[b] = slip;
             }
-            let t = [-c.nrm[1], c.nrm[0]];
-            let vo = held.outer_v_m_s[b];
-            // Rolling damping of the ball set: the load direction turns at φ̇ = t·ḋ/r, the cage
-            // at c_r ω_i; D = ½ H (c_r ω_i − φ̇)² pushes the journal along t by H ω_rel/r and
-            // brakes the inner race by H ω_rel c_r.
-            let whirl_rad_s = (t[0] * (vj[0] - vo[0]) + t[1] * (vj[1] - vo[1])) / c.radius_m;
-            let relative_rad_s = self.cage_ratio * omega_i - whirl_rad_s;
-            held.rolling_force_n[b] = c.rolling_damping_n_m_s * relative_rad_s / c.radius_m;
-            held.rolling_torque_n_m[b] =
-                -c.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio;
-            rolling_power_w[b] = c.rolling_damping_n_m_s * relative_rad_s * relative_rad_s;
-            // The inner race sits at the outer race plus the ball deflection along the normal,
-            // so it turns with the normal: of the journal's tangential speed over the outer
-            // race, the share (r − δ_balls)/r is relative to the inner race.
-            let relative = (c.radius_m - c.ball_deflection_m) / c.radius_m;
-            let slip = relative * (t[0] * (vj[0] - vo[0]) + t[1] * (vj[1] - vo[1]))
-                + state.spin_speed_rad_s * self.journal_radius_m
-                - omega_i * self.bore_radius_m;
-            let mb = &st.minv_block;
-            let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
-                + t[1] * (mb[1][0] * t[0] + mb[1][1] * t[1]);
-            let inv_slip_mass = inv_lateral
-                + self.journal_radius_m.powi(2) / self.polar_inertia_kg_m2
-                + self.bore_radius_m.powi(2) / self.inner_inertia_kg_m2;
-            let free_accel = self.journal_radius_m * held.drive_torque_n_m
-                / self.polar_inertia_kg_m2
-                - self.bore_radius_m * (drag_n_m[b] + held.rolling_torque_n_m[b])
-                    / self.inner_inertia_kg_m2;
-            let f = implicit_friction_n(
-                &self.friction,
-                c.normal_n,
-                slip + h * free_accel,
-                h * inv_slip_mass,
-            );
-            held.friction_coefficient[b] = f / c.normal_n;
-            friction_n[b] = f;
-            slip_m_s[b] = slip;
         }
         // The rotor by RK4 against the held outer races, friction coefficients and bearing
         // forces.
@@ -1051,6 +1104,7 @@ impl ReducedModel {
                 state.bearings[b].outer_xy_m,
                 state.bearings[b].outer_v_m_s,
                 state.bearings[b].inner_speed_rad_s,
+                held.friction_coefficient[b],
             );
             o.contact_force_n = c.normal_n;
             o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
@@ -1079,12 +1133,12 @@ impl ReducedModel {
             let c = normal_force(
                 &self.series,
                 self.clearance_m,
-                self.damping_s_m,
                 [y[st.ix], y[st.iy]],
                 [y[n + st.ix], y[n + st.iy]],
                 [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]],
                 vo,
                 held.inner_speed_rad_s[b],
+                held.friction_coefficient[b],
             );
             if c.normal_n <= 0.0 {
                 continue;
@@ -1138,7 +1192,14 @@ impl ReducedModel {
         let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
         let j = [state.rotor[st.ix], state.rotor[st.iy]];
         let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-        let c = self.normal_force(j, vj, x, v, bs.inner_speed_rad_s);
+        let c = self.normal_force(
+            j,
+            vj,
+            x,
+            v,
+            bs.inner_speed_rad_s,
+            held.friction_coefficient[b],
+        );
         let m = self.outer_mass_kg;
         let mut mass = [[m, 0.0], [0.0, m]];
         let mut damping = [[0.0; 2]; 2];
@@ -1228,18 +1289,30 @@ impl ReducedModel {
     }
 }
 
-/// The series contact between a journal and its outer race: overlap, normal force with
-/// Hunt–Crossley damping (eq. 36), slope and geometry.
+/// The series contact between a journal and its outer race: the line contact (eq. 36) in series
+/// with the ball set, the inner race carrying the friction `friction_ratio` τ × F_N along t.
+///
+/// The massless inner race balances the journal's force F_N (n + τ t) (eq. 33-34) with the ball
+/// set's (eq. 25 without its inertia term), so it sits off the outer race by δ_b along that
+/// resultant: d = j − o = A n + B t with B = δ_b τ/√(1+τ²), A = √(r² − B²). The normal n (from
+/// the inner race's centre to the journal's) is d̂ turned against t by atan(B/A), which gives the
+/// normal force a tangential component B/r · F_N against the friction on the journal. The force
+/// is the table's at the radial overlap g = r − c, with the stack's contact damping on ṙ (the tilt
+/// changes the overlap along n by −B²/2r, and the resultant's magnitude √(1+τ²) F_N deflects a
+/// Hertzian set by (1+τ²)^(1/3) more with the normal share 1/√(1+τ²): each changes the force by
+/// 1-2% at τ = μ_d, in opposite senses, and both are left out). The normal turns at
+/// φ̇ = (t·ḋ − Ḃ)/A with Ḃ = τ/√(1+τ²) (dδ_b/dg) ṙ, and the journal's tangential speed over the
+/// inner race's centre (eq. 41) is (A − δ_b/√(1+τ²)) φ̇, the line contact's arm c + δ_line.
 #[allow(clippy::too_many_arguments)]
 fn normal_force(
     series: &SeriesContactSet,
     clearance_m: f64,
-    damping_s_m: f64,
     j: [f64; 2],
     vj: [f64; 2],
     o: [f64; 2],
     vo: [f64; 2],
     inner_speed_rad_s: f64,
+    friction_ratio: f64,
 ) -> Contact {
     let d = [j[0] - o[0], j[1] - o[1]];
     let r2 = d[0] * d[0] + d[1] * d[1];
@@ -1248,14 +1321,27 @@ fn normal_force(
     }
     let r = r2.sqrt();
     let g = r - clearance_m;
-    let nrm = [d[0] / r, d[1] / r];
-    let rate = nrm[0] * (vj[0] - vo[0]) + nrm[1] * (vj[1] - vo[1]);
+    let radial = [d[0] / r, d[1] / r];
+    let across = [-radial[1], radial[0]];
+    let v = [vj[0] - vo[0], vj[1] - vo[1]];
+    let rate = radial[0] * v[0] + radial[1] * v[1];
     let p = series.at(g, inner_speed_rad_s);
+    let resultant = (1.0 + friction_ratio * friction_ratio).sqrt();
+    let offset_m = p.ball_deflection_m * friction_ratio / resultant;
+    let along_m = (r2 - offset_m * offset_m).max(0.0).sqrt();
+    let (cos, sin) = (along_m / r, offset_m / r);
+    let nrm = [
+        cos * radial[0] - sin * across[0],
+        cos * radial[1] - sin * across[1],
+    ];
+    let offset_rate_m_s = friction_ratio / resultant * p.ball_share * rate;
+    let tangential_m_s = -nrm[1] * v[0] + nrm[0] * v[1];
     Contact {
-        normal_n: (p.force_n * (1.0 + 1.5 * damping_s_m * rate)).max(0.0),
+        normal_n: (p.force_n + p.damping_n_s_m * rate).max(0.0),
         slope_n_m: p.stiffness_n_m,
-        radius_m: r,
-        ball_deflection_m: p.ball_deflection_m,
+        radius_m: along_m,
+        inner_distance_m: along_m - p.ball_deflection_m / resultant,
+        whirl_rad_s: (tangential_m_s - offset_rate_m_s) / along_m,
         rolling_damping_n_m_s: p.rolling_damping_n_m_s,
         nrm,
     }
@@ -1266,8 +1352,12 @@ fn normal_force(
 struct Contact {
     normal_n: f64,
     slope_n_m: f64,
+    /// The journal's distance from the outer race along the normal, A.
     radius_m: f64,
-    ball_deflection_m: f64,
+    /// The journal's distance from the inner race's centre, c + δ_line.
+    inner_distance_m: f64,
+    /// Turning rate φ̇ of the normal (the load direction) relative to the outer race.
+    whirl_rad_s: f64,
     rolling_damping_n_m_s: f64,
     nrm: [f64; 2],
 }
