@@ -5,15 +5,15 @@
 //! - Rotor: Craig–Bampton reduction ([`ReducedRotor`]) with the auxiliary-bearing and
 //!   magnetic-bearing nodes as boundary, gyroscopic coupling (eq. 42), unbalance, gravity, spin.
 //! - Auxiliary bearing: the inner race quasi-static, so the rotor–inner-race line contact (eq. 36)
-//!   and the quasi-static ball set ([`BallSetTable`]) act in series as one radial spring between
+//!   and the quasi-static ball set ([`crate::model::ball_bearing::BallSetTable`]) act in series as one radial spring between
 //!   journal and outer race, tabulated once ([`SeriesContact`]), with each contact's
 //!   Hunt–Crossley damping (eq. 23, 24, 36) on its own share of the overlap rate.
 //!   The massless inner race is in equilibrium under the journal's normal and friction forces
 //!   (eq. 25, 33-34) and the ball set's, so the ball set deflects along their resultant: the
 //!   inner race sits off the journal–outer-race line by δ_balls sin γ (tan γ = F_t/F_N), which
 //!   tilts the contact normal and gives the normal force a tangential component against the
-//!   friction ([`normal_force`]). The balls' contact damping as the load zone turns against the
-//!   cage is kept as a rolling damping ([`BallSetTable::rolling_damping_n_m_s`]).
+//!   friction. The balls' contact damping as the load zone turns against the
+//!   cage is kept as a rolling damping ([`crate::model::ball_bearing::BallSetTable::rolling_damping_n_m_s`]).
 //! - Friction: the Stribeck law (eq. 39-41) on the slip of journal over inner race. Near stick its
 //!   slope makes the slip relax in well under a microsecond, so the friction force of a substep
 //!   is solved implicitly: F = F_N μ(v + h a − h F/m_slip), with m_slip the slip's effective mass
@@ -97,7 +97,7 @@ pub enum ReducedError {
 /// stack's contact damping. Each contact damps its own deflection rate (eq. 23, 24, 36), and of
 /// an overlap rate ġ the line contact takes s_l ġ and the ball set s_b ġ (s_l + s_b = 1, the
 /// shares of the compliance), so the stack dissipates c ġ² with
-/// c = 1.5 β F s_l² + C_balls s_b² ([`BallSetTable::radial_damping_n_s_m`]): well below the
+/// c = 1.5 β F s_l² + C_balls s_b² ([`crate::model::ball_bearing::BallSetTable::radial_damping_n_s_m`]): well below the
 /// 1.5 β F of a single contact, as the ball set's two contacts per ball split its share again.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeriesContact {
@@ -171,7 +171,7 @@ pub struct SeriesPoint {
     pub ball_share: f64,
     /// The stack's contact damping: the normal force is F + c ġ.
     pub damping_n_s_m: f64,
-    /// The ball set's rolling damping at that deflection ([`BallSetTable::rolling_damping_n_m_s`]).
+    /// The ball set's rolling damping at that deflection ([`crate::model::ball_bearing::BallSetTable::rolling_damping_n_m_s`]).
     pub rolling_damping_n_m_s: f64,
 }
 
