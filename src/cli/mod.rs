@@ -162,3 +162,38 @@ pub(crate) fn print_stdout(text: &str) -> Result<(), CliError> {
         }),
     }
 }
+
+/// `--jobs`, or the CPUs there are, at most one per case.
+pub(crate) fn job_count(jobs: Option<usize>, cases: usize) -> usize {
+    jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, cases.max(1))
+}
+
+/// Runs `run` on every case on `jobs` worker threads, each taking the next case; the outcomes in
+/// the cases' order (`None` for a case no worker reached).
+pub(crate) fn in_parallel<C: Sync, R: Send>(
+    cases: &[C],
+    jobs: usize,
+    run: impl Fn(&C) -> Result<R, CliError> + Sync,
+) -> Vec<Option<Result<R, CliError>>> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<R, CliError>>>> =
+        Mutex::new((0..cases.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(case) = cases.get(i) else { break };
+                    let outcome = run(case);
+                    if let Ok(mut r) = results.lock() {
+                        r[i] = Some(outcome);
+                    }
+                }
+            });
+        }
+    });
+    results.into_inner().unwrap_or_default()
+}

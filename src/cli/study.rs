@@ -3,14 +3,13 @@
 use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::drop::{positive_duration, run_logged, support_name};
-use super::{CliError, print_stdout};
+use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
 use crate::plot::{Chart, Mark, Series};
 use crate::sim::drop::DropSummary;
@@ -129,10 +128,7 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
             reason: "this study needs an [sfd] section".into(),
         });
     }
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, cases.len());
+    let jobs = job_count(args.jobs, cases.len());
     let study = format!("{:?}", args.name).to_lowercase();
     let out = args
         .out
@@ -153,33 +149,19 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
         bar
     });
     let done_us = AtomicU64::new(0);
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<CaseResult, CliError>>>> =
-        Mutex::new((0..cases.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(case) = cases.get(i) else { break };
-                    let outcome = run_case(&config, &drop, case, &out, |dt_us| {
-                        let now = done_us.fetch_add(dt_us, Ordering::Relaxed) + dt_us;
-                        if let Some(bar) = &progress {
-                            bar.set_position(now / 1000);
-                        }
-                    });
-                    if let Ok(mut r) = results.lock() {
-                        r[i] = Some(outcome);
-                    }
-                }
-            });
-        }
+    let results = in_parallel(&cases, jobs, |case| {
+        run_case(&config, &drop, case, &out, |dt_us| {
+            let now = done_us.fetch_add(dt_us, Ordering::Relaxed) + dt_us;
+            if let Some(bar) = &progress {
+                bar.set_position(now / 1000);
+            }
+        })
     });
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
     let mut done = Vec::new();
-    for (case, r) in cases.iter().zip(results.into_inner().unwrap_or_default()) {
+    for (case, r) in cases.iter().zip(results) {
         match r {
             Some(Ok(r)) => done.push(r),
             Some(Err(e)) => {

@@ -3,15 +3,13 @@
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::drop::{film_for, positive_duration, support_name};
-use super::{CliError, print_stdout};
+use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
 use crate::sim::drop::{DropSummary, DropSystem, simulate};
 use crate::sim::reduced::{ReducedRun, drop_summary};
@@ -206,29 +204,10 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             reason: "these cases need an [sfd] section in the configuration".into(),
         });
     }
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .clamp(1, cases.len());
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Comparison, CliError>>>> =
-        Mutex::new((0..cases.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    let Some(case) = cases.get(i) else { break };
-                    let outcome = run_case(&config, &drop, case);
-                    if let Ok(mut r) = results.lock() {
-                        r[i] = Some(outcome);
-                    }
-                }
-            });
-        }
-    });
+    let jobs = job_count(args.jobs, cases.len());
+    let results = in_parallel(&cases, jobs, |case| run_case(&config, &drop, case));
     let mut done = Vec::new();
-    for (case, r) in cases.iter().zip(results.into_inner().unwrap_or_default()) {
+    for (case, r) in cases.iter().zip(results) {
         match r {
             Some(Ok(c)) => done.push(c),
             Some(Err(e)) => return Err(e),

@@ -277,19 +277,11 @@ impl Emulator {
 
     /// The whirl tracker and its events.
     fn observe(&mut self, outbox: &mut impl Outbox) {
-        let d = &mut self.drop_sample;
-        d.time_s = self.state.time_s;
-        d.spin_speed_rad_s = self.state.spin_speed_rad_s;
-        for (b, o) in self.out.bearings.iter().enumerate() {
-            let s = &mut d.bearings[b];
-            s.journal_xy_m = o.journal_xy_m;
-            s.penetration_m = o.penetration_m;
-            // Contact before power loss (a levitated rotor brushing) counts as well.
-            s.contact_force_n = o.peak_contact_force_n;
-            s.ball_temperature_rise_c = self.model.ball_temperature_rise_c(&self.state, b);
-        }
+        // Contact before power loss (a levitated rotor brushing) counts as well.
+        self.model
+            .observe(&self.state, &self.out, &mut self.drop_sample);
         self.drop_events.clear();
-        self.tracker.push(d, &mut self.drop_events);
+        self.tracker.push(&self.drop_sample, &mut self.drop_events);
         for e in &self.drop_events {
             let (kind, bearing, force) = match *e {
                 DropEvent::FirstContact { bearing, .. } => (

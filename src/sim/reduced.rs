@@ -1283,6 +1283,20 @@ impl ReducedModel {
         self.polar_inertia_kg_m2
     }
 
+    /// Fills the drop observables [`WhirlTracker`] judges (journals, penetrations, the step's
+    /// peak contact forces, ball temperatures) from a state and its step's outputs. `sample`
+    /// must hold [`BEARINGS`] bearings.
+    pub fn observe(&self, state: &State, out: &Outputs, sample: &mut DropSample) {
+        sample.time_s = state.time_s;
+        sample.spin_speed_rad_s = state.spin_speed_rad_s;
+        for ((b, o), s) in out.bearings.iter().enumerate().zip(&mut sample.bearings) {
+            s.journal_xy_m = o.journal_xy_m;
+            s.penetration_m = o.penetration_m;
+            s.contact_force_n = o.peak_contact_force_n;
+            s.ball_temperature_rise_c = self.ball_temperature_rise_c(state, b);
+        }
+    }
+
     /// Ball temperature over ambient of bearing `b`.
     pub fn ball_temperature_rise_c(&self, state: &State, b: usize) -> f64 {
         state.bearings[b].temperatures_c[BALLS] - self.thermal.ambient_c
@@ -1477,15 +1491,7 @@ pub fn drop_summary(
     for _ in 0..steps {
         model.step(&mut state, &inputs, &mut out)?;
         run.substeps += u64::from(out.substeps);
-        sample.time_s = state.time_s;
-        sample.spin_speed_rad_s = state.spin_speed_rad_s;
-        for (b, o) in out.bearings.iter().enumerate() {
-            let s = &mut sample.bearings[b];
-            s.journal_xy_m = o.journal_xy_m;
-            s.penetration_m = o.penetration_m;
-            s.contact_force_n = o.peak_contact_force_n;
-            s.ball_temperature_rise_c = model.ball_temperature_rise_c(&state, b);
-        }
+        model.observe(&state, &out, &mut sample);
         events.clear();
         tracker.push(&sample, &mut events);
     }
