@@ -220,7 +220,12 @@ fn assert_values_close(kind: MessageKind, p: &Protocol, got: &Values, want: &Val
 }
 
 fn frame(id: u32, data: [u8; 8]) -> Frame {
-    Frame { id, len: 8, data }
+    Frame {
+        id,
+        len: 8,
+        data,
+        ..Frame::default()
+    }
 }
 
 // ---- the protocol ----
@@ -495,12 +500,26 @@ fn every_decode_error_names_the_frame() {
         p.decode(&frame(extended, [0; 8])),
         Err(DecodeError::UnknownId { id: extended })
     );
+    let remote = Frame {
+        remote: true,
+        ..frame(0x200, [0; 8])
+    };
+    let e = p.decode(&remote).expect_err("remote");
+    assert_eq!(
+        e,
+        DecodeError::Remote {
+            id: 0x200,
+            message: "CTRL_CMD"
+        }
+    );
+    assert!(e.to_string().contains("0x200 (CTRL_CMD)"), "{e}");
 
     for len in [0u8, 7, 9, 255] {
         let f = Frame {
             id: 0x200,
             len,
             data: [0; 8],
+            ..Frame::default()
         };
         let e = p.decode(&f).expect_err("wrong length");
         assert_eq!(
@@ -713,7 +732,7 @@ proptest! {
         data in any::<[u8; 8]>(),
     ) {
         let p = protocol();
-        let f = Frame { id, len, data };
+        let f = Frame { id, len, data, ..Frame::default() };
         if let Ok(d) = p.decode(&f) {
             let again = d.message.encode(d.counter, &p);
             prop_assert_eq!(again.saturated, 0);
@@ -906,6 +925,7 @@ fn cantools_reads_the_same_bytes_both_ways() {
                 id: frame.id,
                 len,
                 data: bytes,
+                ..Frame::default()
             })
             .expect("touchdown decodes cantools' frame");
         assert_eq!(ours.counter, *counter);

@@ -4,7 +4,9 @@
 
 use touchdown::config::MachineConfig;
 use touchdown::emulator::{Command, Emulator, Outbox, ShutdownReason};
-use touchdown::rig::controller::{Fault, Feedback, Periods, Supervisor, SupervisorState};
+use touchdown::rig::controller::{
+    DropCause, Fault, Feedback, Periods, Supervisor, SupervisorState,
+};
 use touchdown::rt::sample::{Event, ThermalSample, flags};
 use touchdown::scenario::{Scenario, Verdict};
 
@@ -33,14 +35,15 @@ fn power_loss_reaction_goes_out_with_the_feedback_that_shows_it() {
         let out = s.on_feedback(&feedback(k as f64 * 1e-3, true, false));
         commands += usize::from(out.command.is_some());
         heartbeats += usize::from(out.heartbeat.is_some());
-        assert!(!out.shutdown);
+        assert_eq!(out.shutdown, None);
     }
     // 0.2 s at 100 Hz and 10 Hz (the first of each at t = 0).
     assert_eq!((commands, heartbeats), (20, 2));
     assert_eq!(s.state(), SupervisorState::Levitating);
     let out = s.on_feedback(&feedback(0.2, false, false));
-    assert!(
+    assert_eq!(
         out.shutdown,
+        Some(ShutdownReason::PowerLoss),
         "shutdown in the reply to the first feedback without power-good"
     );
     let c = out.command.expect("a command at once");
@@ -53,7 +56,8 @@ fn power_loss_reaction_goes_out_with_the_feedback_that_shows_it() {
     });
     let d = s.drops();
     assert_eq!(d.len(), 1);
-    assert_eq!(d[0].power_good_lost_s, 0.2);
+    assert_eq!(d[0].cause, DropCause::PowerLoss);
+    assert_eq!(d[0].detected_s, 0.2);
     assert_eq!(d[0].shutdown_s, Some(0.2));
     assert_eq!(d[0].touchdown_s, Some(0.22));
     assert_eq!(d[0].damage, Some(2e-6));
@@ -77,8 +81,8 @@ fn faults_misbehave_as_named() {
     for k in 0..1000 {
         let t = k as f64 * 1e-3;
         let pg = t < 0.2;
-        assert!(!none.on_feedback(&feedback(t, pg, false)).shutdown);
-        if late.on_feedback(&feedback(t, pg, false)).shutdown {
+        assert_eq!(none.on_feedback(&feedback(t, pg, false)).shutdown, None);
+        if late.on_feedback(&feedback(t, pg, false)).shutdown.is_some() {
             late_at.get_or_insert(t);
         }
         if mute
@@ -126,8 +130,8 @@ fn closed_loop(fault: Fault) -> Verdict {
             emulator.command(Command::Levitation(c.levitation_enable), &mut sink);
             emulator.command(Command::Brake(c.brake), &mut sink);
         }
-        if out.shutdown {
-            emulator.command(Command::Shutdown(ShutdownReason::PowerLoss), &mut sink);
+        if let Some(reason) = out.shutdown {
+            emulator.command(Command::Shutdown(reason), &mut sink);
         }
     }
     Verdict::evaluate(&scenario, &emulator.report())

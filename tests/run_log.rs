@@ -46,6 +46,7 @@ fn meta(command_line: &str) -> RunMeta {
         rate_hz: 1e9 / PERIOD_NS as f64,
         virtual_time: true,
         command_line: command_line.into(),
+        can_bus: None,
     }
 }
 

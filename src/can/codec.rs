@@ -4,15 +4,41 @@
 
 use super::dbc::{MAX_SIGNALS, MessageKind, MessageLayout, Protocol};
 
-/// A classic CAN data frame: 11-bit standard id, up to 8 data bytes.
+/// A classic CAN frame as it was on the bus: protocol frames are data frames with an 11-bit
+/// standard id and up to 8 data bytes; anything else a peer sends is kept as it came (and
+/// rejected by [`Protocol::decode`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Frame {
-    /// The 11-bit standard id (extended ids are never a protocol message: unknown on decode).
+    /// The id: 11 bits, or 29 with `extended`.
     pub id: u32,
+    /// A 29-bit extended id (never a protocol message: unknown on decode).
+    pub extended: bool,
+    /// A remote (RTR) frame: `len` is the requested length, `data` is empty.
+    pub remote: bool,
     /// Data length (bytes in use at the start of `data`); more than 8 is a wrong length.
     pub len: u8,
     /// Data bytes; those past `len` are zero when encoded and ignored when decoded.
     pub data: [u8; 8],
+}
+
+impl Frame {
+    /// A data frame with a standard id and the bytes of `data` (at most 8; more are cut).
+    pub fn standard(id: u16, data: &[u8]) -> Frame {
+        let len = data.len().min(8);
+        let mut bytes = [0u8; 8];
+        bytes[..len].copy_from_slice(&data[..len]);
+        Frame {
+            id: u32::from(id & 0x7FF),
+            len: len as u8,
+            data: bytes,
+            ..Frame::default()
+        }
+    }
+
+    /// The data bytes in use.
+    pub fn payload(&self) -> &[u8] {
+        &self.data[..usize::from(self.len.min(8))]
+    }
 }
 
 /// An encoded frame and how many of its signals saturated at their DBC range.
@@ -41,6 +67,14 @@ pub enum DecodeError {
     UnknownId {
         /// The frame's id.
         id: u32,
+    },
+    /// A remote (RTR) frame with a protocol message's id: the protocol has none.
+    #[error("CAN frame 0x{id:03X} ({message}): a remote frame, the protocol has none")]
+    Remote {
+        /// The frame's id.
+        id: u32,
+        /// The message of its id.
+        message: &'static str,
     },
     /// The frame's length is not its message's.
     #[error("CAN frame 0x{id:03X} ({message}): {got} data bytes, the DBC says {expected}")]
@@ -107,6 +141,13 @@ macro_rules! dbc_enum {
             /// Its name in the DBC value table.
             pub fn dbc_name(self) -> &'static str {
                 Self::DBC_NAMES[self as usize]
+            }
+        }
+
+        /// As its DBC name.
+        impl serde::Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                serializer.serialize_str(self.dbc_name())
             }
         }
     };
@@ -383,6 +424,7 @@ impl Message {
                 id: u32::from(layout.id),
                 len: layout.dlc,
                 data,
+                ..Frame::default()
             },
             saturated,
         }
@@ -473,7 +515,14 @@ impl Protocol {
     pub fn decode(&self, frame: &Frame) -> Result<Decoded, DecodeError> {
         let kind = self
             .kind_of(frame.id)
+            .filter(|_| !frame.extended)
             .ok_or(DecodeError::UnknownId { id: frame.id })?;
+        if frame.remote {
+            return Err(DecodeError::Remote {
+                id: frame.id,
+                message: kind.name(),
+            });
+        }
         let layout = self.message(kind);
         if frame.len != layout.dlc {
             return Err(DecodeError::WrongLength {

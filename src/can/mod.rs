@@ -7,10 +7,14 @@
 //!   allocation-free, saturating [`Message::encode`], [`Protocol::decode`] of hostile frames into
 //!   [`DecodeError`]s, and the [`CounterTracker`] of rolling counters.
 //!
-//! No sockets here: the CAN bridge moves [`Frame`]s.
+//! - [`transport`]: the buses (SocketCAN, the in-process loopback) behind one trait;
+//! - [`bridge`]: the emulator's end of the bus (feedback out, commands in, counters, the raw
+//!   frames to the log).
 
+pub mod bridge;
 pub mod codec;
 pub mod dbc;
+pub mod transport;
 
 pub use codec::{
     Bearing, CounterCheck, CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState,

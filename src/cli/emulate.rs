@@ -9,8 +9,9 @@ use clap::Args;
 use super::drop::positive_duration;
 use super::{CliError, print_stdout};
 use crate::config::{ConfigError, MachineConfig, Source};
-use crate::emulator::run::{RunError, RunOptions, RunReport, run};
+use crate::emulator::run::{CanBus, RunError, RunOptions, RunReport, run};
 use crate::log::run_log::RunMeta;
+use crate::rig::controller::Fault;
 use crate::scenario::Scenario;
 
 /// Arguments of `touchdown emulate`.
@@ -43,6 +44,67 @@ pub struct EmulateArgs {
     /// Write the scenario's verdict as JUnit XML.
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    /// The controller under test is on this SocketCAN interface (e.g. vcan0), not in-process.
+    #[arg(long, value_name = "IFACE")]
+    pub can: Option<String>,
+    /// The in-process controller: the reference supervisor on the loopback bus (the default in
+    /// real time), or none (the default with --virtual-time).
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerChoice>,
+    /// Make the in-process reference controller misbehave: no-shutdown,
+    /// late-shutdown[:MS] (default 20 ms), stopped-heartbeat[:S] (default 0.1 s).
+    #[arg(long, value_name = "FAULT", default_value = "none", value_parser = parse_fault)]
+    pub fault: FaultArg,
+}
+
+/// Which controller `emulate` runs in-process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerChoice {
+    /// The reference supervisor of rig/ on the in-process bus.
+    Reference,
+    /// No controller: no bus.
+    None,
+}
+
+/// A `--fault` value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultArg(pub Fault);
+
+/// Parses `--fault`.
+pub fn parse_fault(text: &str) -> Result<FaultArg, String> {
+    let (name, value) = match text.split_once(':') {
+        Some((n, v)) => (n, Some(v)),
+        None => (text, None),
+    };
+    let number = |default: f64| -> Result<f64, String> {
+        match value {
+            None => Ok(default),
+            Some(v) => v
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .ok_or_else(|| format!("{v:?} is not a non-negative number")),
+        }
+    };
+    let fault = match name {
+        "none" => Fault::None,
+        "no-shutdown" => Fault::NoShutdown,
+        "late-shutdown" => Fault::LateShutdown {
+            delay_ms: number(20.0)?,
+        },
+        "stopped-heartbeat" => Fault::StoppedHeartbeat {
+            after_s: number(0.1)?,
+        },
+        other => {
+            return Err(format!(
+                "unknown fault {other:?}: none, no-shutdown, late-shutdown[:MS], stopped-heartbeat[:S]"
+            ));
+        }
+    };
+    if value.is_some() && matches!(fault, Fault::None | Fault::NoShutdown) {
+        return Err(format!("{name} takes no value"));
+    }
+    Ok(FaultArg(fault))
 }
 
 fn read_attachment(path: &std::path::Path) -> Result<(String, Vec<u8>), CliError> {
@@ -89,6 +151,33 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             crate::scenario::POWER_LOSS_TOML.as_bytes().to_vec(),
         ));
     }
+    let can = match (&args.can, args.controller, args.virtual_time) {
+        (Some(_), Some(ControllerChoice::Reference), _) => {
+            return Err(CliError::Usage {
+                option: "--controller",
+                reason: "with --can the controller is on the interface: leave out --controller"
+                    .into(),
+            });
+        }
+        (Some(_), _, true) | (None, Some(ControllerChoice::Reference), true) => {
+            return Err(CliError::Usage {
+                option: "--virtual-time",
+                reason: "a controller on a CAN bus runs in real time: leave out --virtual-time"
+                    .into(),
+            });
+        }
+        (Some(iface), _, false) => Some(CanBus::Interface(iface.clone())),
+        (None, Some(ControllerChoice::Reference) | None, false) => Some(CanBus::Loopback {
+            controller: Some(args.fault.0),
+        }),
+        (None, Some(ControllerChoice::None), _) | (None, None, true) => None,
+    };
+    if args.fault.0 != Fault::None && !matches!(can, Some(CanBus::Loopback { .. })) {
+        return Err(CliError::Usage {
+            option: "--fault",
+            reason: "only the in-process reference controller takes a fault".into(),
+        });
+    }
     let resolved = toml::to_string(&config).unwrap_or_default()
         + "\n# scenario\n"
         + &toml::to_string(&scenario).unwrap_or_default();
@@ -101,12 +190,12 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             rate_hz: config.rt.rate_hz,
             virtual_time: args.virtual_time,
             command_line: std::env::args().collect::<Vec<_>>().join(" "),
+            can_bus: can.as_ref().map(CanBus::name),
         },
         publish: !args.no_publish,
+        can,
     };
-    // No controller is attached yet: the command queue stays open and empty.
-    let (_commands, commands_rx) = crossbeam_channel::bounded(64);
-    let report = run(&config, &scenario, &options, commands_rx).map_err(|e| match e {
+    let report = run(&config, &scenario, &options).map_err(|e| match e {
         RunError::Log(e) => CliError::Log(e),
         other => CliError::Failed(other.to_string()),
     })?;
@@ -198,6 +287,36 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
         "log: {} ({} messages, {} dropped, {} bytes)",
         r.log.path, r.log.messages, r.log.dropped, r.log.bytes
     );
+    if let Some(c) = &r.can {
+        let f = &c.frames;
+        let _ = writeln!(
+            t,
+            "can ({}): {} frames sent, {} received ({} bad, {} counter jumps), {} commands; controller heartbeat: {} received, longest gap {}, {} timeouts; link opened {} time(s), {} failure(s)",
+            c.bus,
+            f.tx_frames,
+            f.rx_frames,
+            f.bad.total(),
+            f.counter_jumps,
+            c.commands,
+            c.heartbeat.received,
+            c.heartbeat
+                .max_gap_ms
+                .map_or("none".into(), |g| format!("{g:.1} ms")),
+            c.heartbeat.timeouts,
+            c.link.opened,
+            c.link.failures
+        );
+    }
+    if let Some(c) = &r.controller {
+        let _ = writeln!(
+            t,
+            "reference controller: {} drop(s) counted, state {:?}, {} frames sent, {} received",
+            c.drops.len(),
+            c.state,
+            c.frames.tx_frames,
+            c.frames.rx_frames
+        );
+    }
     if let Some(v) = &r.verdict {
         let _ = writeln!(
             t,

@@ -45,6 +45,11 @@ pub struct RtConfig {
     pub drive_gain_n_m_s: f64,
     /// Torque of the spindle brake.
     pub brake_torque_n_m: f64,
+    /// Every how many steps the CAN bridge gets a state sample to send as feedback (10 at
+    /// 10 kHz: the protocol's 1 kHz).
+    pub can_feedback_every_steps: u32,
+    /// The controller's heartbeat counts as lost after this long without one.
+    pub controller_heartbeat_timeout_ms: f64,
 }
 
 impl Default for RtConfig {
@@ -67,6 +72,8 @@ impl Default for RtConfig {
             drive_torque_n_m: 20.0,
             drive_gain_n_m_s: 1.0,
             brake_torque_n_m: 50.0,
+            can_feedback_every_steps: 10,
+            controller_heartbeat_timeout_ms: 300.0,
         }
     }
 }
@@ -111,12 +118,19 @@ impl RtConfig {
                 format!("{} s is shorter than the step", self.thermal_interval_s),
             ));
         }
-        if self.publish_every_steps == 0 || self.log_every_steps == 0 {
-            return Err(Invalid::new(
-                format!("{key}.publish_every_steps"),
-                "publish_every_steps and log_every_steps must be at least 1",
-            ));
+        for (name, every) in [
+            ("publish_every_steps", self.publish_every_steps),
+            ("log_every_steps", self.log_every_steps),
+            ("can_feedback_every_steps", self.can_feedback_every_steps),
+        ] {
+            if every == 0 {
+                return Err(Invalid::new(format!("{key}.{name}"), "must be at least 1"));
+            }
         }
+        positive(
+            &format!("{key}.controller_heartbeat_timeout_ms"),
+            self.controller_heartbeat_timeout_ms,
+        )?;
         if self.log_queue_capacity < 16 {
             return Err(Invalid::new(
                 format!("{key}.log_queue_capacity"),

@@ -7,6 +7,7 @@ pub mod run;
 
 use serde::Serialize;
 
+pub use crate::can::ShutdownReason;
 use crate::config::MachineConfig;
 use crate::rt::sample::{Event, EventKind, StateSample, ThermalSample, flags};
 use crate::scenario::{self, Scenario};
@@ -28,18 +29,6 @@ pub enum Command {
     Shutdown(ShutdownReason),
     /// Apply or release the spindle brake.
     Brake(bool),
-}
-
-/// Why the controller shuts the machine down (CTRL_SHUTDOWN's reason).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ShutdownReason {
-    /// Its power-loss logic saw power-good fall.
-    PowerLoss,
-    /// An operator asked.
-    Operator,
-    /// A fault it detected.
-    Fault,
 }
 
 /// Where the emulator's records go. Implementations must not block or allocate.
@@ -71,12 +60,51 @@ pub struct DropReport {
     pub final_spin_speed_rpm: f64,
     /// When the bus first fell below its undervoltage threshold.
     pub power_good_lost_s: Option<f64>,
-    /// When the controller first requested a shutdown, and why.
+    /// When the rotor first lost its support: mains lost or the amplifiers disabled.
+    pub drop_start_s: Option<f64>,
+    /// When the first injected CAN silence started.
+    pub can_silence_s: Option<f64>,
+    /// When the controller first requested a shutdown.
     pub shutdown_s: Option<f64>,
     /// Its reason.
     pub shutdown_reason: Option<ShutdownReason>,
     /// Shutdown request after power-good fell, in milliseconds.
     pub shutdown_latency_ms: Option<f64>,
+    /// Longest gap between the controller's heartbeats (from the CAN bridge; injected losses
+    /// excluded); `None` without a bridge or without a heartbeat.
+    pub controller_heartbeat_max_gap_ms: Option<f64>,
+    /// Times the controller's heartbeat timed out (from the CAN bridge).
+    pub controller_heartbeat_timeouts: u32,
+}
+
+/// The position sensors' reading as the controller is told it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SensorMode {
+    /// The truth.
+    True,
+    /// Frozen at this reading.
+    Stuck([[f64; 2]; BEARINGS]),
+    /// The truth plus uniform noise of this amplitude.
+    Noisy { amplitude_m: f64 },
+}
+
+/// Injected faults in force, each until its end time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Injections {
+    sensor: SensorMode,
+    sensor_until_s: f64,
+    can_silent_until_s: Option<f64>,
+    heartbeat_dropped_until_s: Option<f64>,
+}
+
+/// Uniform in [-1, 1) from `key` (splitmix64; Steele, Lea & Flood 2014), for seeded sensor
+/// noise that is the same in every run.
+fn unit_noise(key: u64) -> f64 {
+    let mut z = key.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
 }
 
 /// The emulated machine.
@@ -96,6 +124,9 @@ pub struct Emulator {
     power_good: bool,
     power_good_lost_s: Option<f64>,
     shutdown: Option<(f64, ShutdownReason)>,
+    drop_start_s: Option<f64>,
+    can_silence_s: Option<f64>,
+    injections: Injections,
     brake: bool,
     steps: u64,
 }
@@ -144,6 +175,14 @@ impl Emulator {
             power_good: true,
             power_good_lost_s: None,
             shutdown: None,
+            drop_start_s: None,
+            can_silence_s: None,
+            injections: Injections {
+                sensor: SensorMode::True,
+                sensor_until_s: 0.0,
+                can_silent_until_s: None,
+                heartbeat_dropped_until_s: None,
+            },
             brake: false,
             steps,
         };
@@ -166,6 +205,11 @@ impl Emulator {
         &self.sample
     }
 
+    /// Ambient temperature of the thermal network.
+    pub fn ambient_c(&self) -> f64 {
+        self.model.ambient_c()
+    }
+
     /// The model state (for tests and replay).
     pub fn state(&self) -> &State {
         &self.state
@@ -185,6 +229,9 @@ impl Emulator {
         match command {
             Command::Levitation(on) => self.inputs.levitation_enabled = on,
             Command::Amplifiers(on) => {
+                if !on {
+                    self.drop_start_s.get_or_insert(t);
+                }
                 if on != self.inputs.amplifiers_enabled {
                     note(if on {
                         EventKind::AmplifiersEnabled
@@ -210,6 +257,9 @@ impl Emulator {
                     if !on && self.power_loss_s.is_none() {
                         self.power_loss_s = Some(t);
                     }
+                    if !on {
+                        self.drop_start_s.get_or_insert(t);
+                    }
                 }
                 self.inputs.powered = on;
             }
@@ -217,7 +267,12 @@ impl Emulator {
                 if self.shutdown.is_none() {
                     self.shutdown = Some((t, reason));
                 }
-                note(EventKind::Command);
+                outbox.event(Event {
+                    sim_time_s: t,
+                    kind: EventKind::ShutdownRequested,
+                    bearing: None,
+                    value: Some(f64::from(reason as u8)),
+                });
             }
             Command::Brake(on) => {
                 if on != self.brake {
@@ -245,9 +300,14 @@ impl Emulator {
                 scenario::EventKind::SpinTo => {
                     Command::Drive(e.speed_rpm.map(|rpm| rpm * std::f64::consts::PI / 30.0))
                 }
+                _ => {
+                    self.inject(&e, outbox);
+                    continue;
+                }
             };
             self.command(command, outbox);
         }
+        self.end_injections(now, outbox);
         self.model
             .step(&mut self.state, &self.inputs, &mut self.out)?;
         if self.state.thermal_steps == 0 {
@@ -269,10 +329,84 @@ impl Emulator {
                 value: None,
             });
         }
+        if !self.power_good && self.out.power_good {
+            outbox.event(Event {
+                sim_time_s: self.state.time_s,
+                kind: EventKind::PowerGoodRestored,
+                bearing: None,
+                value: None,
+            });
+        }
         self.power_good = self.out.power_good;
         self.observe(outbox);
         self.fill_sample();
         Ok(())
+    }
+
+    /// Starts an injected fault of the timeline.
+    fn inject(&mut self, e: &scenario::TimedEvent, outbox: &mut impl Outbox) {
+        let t = self.state.time_s;
+        let until_s = e.at_s + e.duration_s.unwrap_or(0.0);
+        let inj = &mut self.injections;
+        let (kind, value) = match e.kind {
+            scenario::EventKind::SensorStuck => {
+                inj.sensor = SensorMode::Stuck(self.sample.sensor_xy_m);
+                inj.sensor_until_s = until_s;
+                (EventKind::SensorStuck, None)
+            }
+            scenario::EventKind::SensorNoise => {
+                let amplitude_um = e.amplitude_um.unwrap_or(0.0);
+                inj.sensor = SensorMode::Noisy {
+                    amplitude_m: amplitude_um * 1e-6,
+                };
+                inj.sensor_until_s = until_s;
+                (EventKind::SensorNoise, Some(amplitude_um))
+            }
+            scenario::EventKind::CanSilence => {
+                inj.can_silent_until_s = Some(until_s);
+                self.can_silence_s.get_or_insert(t);
+                (EventKind::CanSilence, None)
+            }
+            scenario::EventKind::HeartbeatLoss => {
+                inj.heartbeat_dropped_until_s = Some(until_s);
+                (EventKind::HeartbeatLoss, None)
+            }
+            // Commands, handled by the caller.
+            _ => return,
+        };
+        outbox.event(Event {
+            sim_time_s: t,
+            kind,
+            bearing: None,
+            value,
+        });
+    }
+
+    /// Ends the injected faults whose time is up (at the step whose middle passes it).
+    fn end_injections(&mut self, now_s: f64, outbox: &mut impl Outbox) {
+        let inj = &mut self.injections;
+        let mut ended = 0;
+        if inj.sensor != SensorMode::True && inj.sensor_until_s <= now_s {
+            inj.sensor = SensorMode::True;
+            ended += 1;
+        }
+        for until in [
+            &mut inj.can_silent_until_s,
+            &mut inj.heartbeat_dropped_until_s,
+        ] {
+            if until.is_some_and(|u| u <= now_s) {
+                *until = None;
+                ended += 1;
+            }
+        }
+        for _ in 0..ended {
+            outbox.event(Event {
+                sim_time_s: self.state.time_s,
+                kind: EventKind::InjectedFaultEnd,
+                bearing: None,
+                value: None,
+            });
+        }
     }
 
     /// The whirl tracker and its events.
@@ -312,6 +446,16 @@ impl Emulator {
         s.spin_speed_rad_s = st.spin_speed_rad_s;
         s.spin_angle_rad = st.spin_angle_rad;
         s.amb_xy_m = o.amb_xy_m;
+        s.sensor_xy_m = match self.injections.sensor {
+            SensorMode::True => o.amb_xy_m,
+            SensorMode::Stuck(xy) => xy,
+            SensorMode::Noisy { amplitude_m } => std::array::from_fn(|b| {
+                std::array::from_fn(|axis| {
+                    let key = (st.step << 2) | ((b as u64) << 1) | axis as u64;
+                    o.amb_xy_m[b][axis] + amplitude_m * unit_noise(key)
+                })
+            }),
+        };
         s.amb_force_n = o.amb_force_n;
         s.bus_voltage_v = st.bus.voltage_v;
         s.substeps = o.substeps;
@@ -353,21 +497,30 @@ impl Emulator {
         if self.whirl {
             f |= flags::BACKWARD_WHIRL;
         }
+        if self.injections.sensor != SensorMode::True {
+            f |= flags::SENSOR_FAULT;
+        }
+        if self.injections.can_silent_until_s.is_some() {
+            f |= flags::CAN_SILENT;
+        }
+        if self.injections.heartbeat_dropped_until_s.is_some() {
+            f |= flags::HEARTBEAT_DROPPED;
+        }
         s.flags = f;
     }
 
     /// The drop's figures so far.
     pub fn report(&self) -> DropReport {
         let summary = self.tracker.finish(&self.drop_sample, self.state.step);
-        let loss = self.power_loss_s;
+        let start = self.drop_start_s;
         DropReport {
-            power_loss_s: loss,
+            power_loss_s: self.power_loss_s,
             touchdown_time_s: summary
                 .first_contact_s
                 .iter()
                 .flatten()
                 .copied()
-                .filter(|&t| loss.is_some_and(|l| t >= l))
+                .filter(|&t| start.is_some_and(|s| t >= s))
                 .reduce(f64::min),
             max_contact_force_n: summary.max_contact_force_n,
             max_penetration_um: summary.max_penetration_um,
@@ -376,12 +529,16 @@ impl Emulator {
             max_ball_temp_rise_c: summary.max_ball_temp_rise_c,
             final_spin_speed_rpm: summary.final_spin_speed_rpm,
             power_good_lost_s: self.power_good_lost_s,
+            drop_start_s: start,
+            can_silence_s: self.can_silence_s,
             shutdown_s: self.shutdown.map(|s| s.0),
             shutdown_reason: self.shutdown.map(|s| s.1),
             shutdown_latency_ms: match (self.power_good_lost_s, self.shutdown) {
                 (Some(lost), Some((at, _))) if at >= lost => Some((at - lost) * 1e3),
                 _ => None,
             },
+            controller_heartbeat_max_gap_ms: None,
+            controller_heartbeat_timeouts: 0,
         }
     }
 }

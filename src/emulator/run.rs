@@ -5,9 +5,13 @@
 //! The solver thread owns the [`Emulator`] and does no I/O: each step it takes commands
 //! (`try_recv`), steps the model, and `try_send`s records; a full queue is counted. The iceoryx2
 //! port lives on its own thread because iceoryx2 0.10 allocates once per sample sent, which the
-//! solver's step must not do.
+//! solver's step must not do. With a CAN bus, a fourth thread runs the bridge (and, on the
+//! in-process bus, the reference controller) on a tokio runtime: it gets state samples at the
+//! feedback rate through a bounded queue and hands commands back through another.
 
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread;
 use std::time::Instant;
 
@@ -15,9 +19,14 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use serde::Serialize;
 
 use super::{Command, DropReport, Emulator, EmulatorError, Outbox};
+use crate::can::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
+use crate::can::transport::{Loopback, SocketCan};
+use crate::can::{Protocol, ProtocolError};
 use crate::config::MachineConfig;
 use crate::log::LogError;
 use crate::log::run_log::{POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
+use crate::rig::controller::{Fault, Periods, Supervisor};
+use crate::rig::run::{ControllerReport, run_controller};
 use crate::rt::clock::{Clock, MonotonicClock, VirtualClock};
 use crate::rt::fixed_step::{FixedStepLoop, LoopError, StepInfo, StepOutcome};
 use crate::rt::sample::{Event, LogRecord, StateSample, StepTiming, ThermalSample};
@@ -29,6 +38,10 @@ use crate::scenario::{Expectations, Scenario, Verdict};
 
 /// Capacity of the queue to the publisher thread, in samples.
 const PUBLISH_QUEUE: usize = 4096;
+/// Capacity of the queue to the CAN bridge, in samples (4 s of 1 kHz feedback).
+const FEEDBACK_QUEUE: usize = 4096;
+/// Capacity of the command queue from the CAN bridge.
+const COMMAND_QUEUE: usize = 1024;
 
 /// Errors of a run.
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +66,31 @@ pub enum RunError {
     /// A thread panicked (a bug).
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+    /// The embedded CAN protocol is broken (a bug in the DBC).
+    #[error(transparent)]
+    Protocol(#[from] ProtocolError),
+}
+
+/// The CAN bus of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CanBus {
+    /// The in-process loopback bus, with the reference controller on it when given.
+    Loopback {
+        /// The reference controller's misbehaviour, or `None` for no controller.
+        controller: Option<Fault>,
+    },
+    /// A SocketCAN interface (the controller is elsewhere on it).
+    Interface(String),
+}
+
+impl CanBus {
+    /// The bus's name in logs and reports.
+    pub fn name(&self) -> String {
+        match self {
+            CanBus::Loopback { .. } => "loopback".to_string(),
+            CanBus::Interface(name) => name.clone(),
+        }
+    }
 }
 
 /// How to run.
@@ -66,6 +104,8 @@ pub struct RunOptions {
     pub meta: RunMeta,
     /// Publish the state over iceoryx2.
     pub publish: bool,
+    /// The CAN bus to the controller, if any.
+    pub can: Option<CanBus>,
 }
 
 /// Timing figures of a run, in microseconds.
@@ -150,6 +190,10 @@ pub struct RunReport {
     pub shm: ShmFigures,
     /// The drop.
     pub drop: DropReport,
+    /// The CAN bridge, when there was a bus.
+    pub can: Option<BridgeReport>,
+    /// The in-process reference controller, when there was one.
+    pub controller: Option<ControllerReport>,
     /// The scenario's verdict, when it has expectations.
     pub verdict: Option<Verdict>,
     /// The model's error, if it stopped the run.
@@ -187,20 +231,22 @@ struct SolverEnd {
     timing: TimingFigures,
     log_dropped: u64,
     publish_dropped: u64,
+    feedback_dropped: u64,
     error: Option<EmulatorError>,
     loop_error: Option<LoopError>,
     interrupted_by: Option<i32>,
     realtime_warnings: Vec<String>,
 }
 
-/// Runs `scenario` on `config` (with a live command queue `commands`), logging to the file of
-/// `options`. The log is finalized whatever ends the run: its end, a signal, a model error.
+/// Runs `scenario` on `config`, with the controller on the CAN bus of `options` if any,
+/// logging to the file of `options`. The log is finalized whatever ends the run: its end, a
+/// signal, a model error.
 pub fn run(
     config: &MachineConfig,
     scenario: &Scenario,
     options: &RunOptions,
-    commands: Receiver<Command>,
 ) -> Result<RunReport, RunError> {
+    let (commands_tx, commands) = bounded::<Command>(COMMAND_QUEUE);
     let emulator = Emulator::new(config, scenario)?;
     let stop = StopFlag::register().map_err(|cause| RunError::Os {
         what: "installing the SIGINT/SIGTERM handlers",
@@ -226,6 +272,43 @@ pub fn run(
         }
         None => None,
     };
+    let (feedback_tx, feedback_rx) = bounded::<StateSample>(FEEDBACK_QUEUE);
+    let overruns = Arc::new(AtomicU64::new(0));
+    let bridge = match &options.can {
+        Some(bus) => {
+            let protocol = Protocol::embedded()?;
+            let settings = BridgeSettings {
+                heartbeat_timeout_s: config.rt.controller_heartbeat_timeout_ms * 1e-3,
+                ambient_c: emulator.ambient_c(),
+                ..BridgeSettings::default()
+            };
+            let channels = BridgeChannels {
+                feedback: feedback_rx,
+                commands: commands_tx.clone(),
+                log: Some(log_tx.clone()),
+                overruns: Arc::clone(&overruns),
+            };
+            let speed_rpm = scenario
+                .initial_speed_rpm
+                .unwrap_or(config.rotor.drop_speed_rpm);
+            let bus = bus.clone();
+            let h = thread::Builder::new()
+                .name("touchdown-can".into())
+                .spawn(move || bridge_thread(&bus, &protocol, &settings, &channels, speed_rpm))
+                .map_err(|cause| RunError::Os {
+                    what: "starting the CAN bridge thread",
+                    cause,
+                })?;
+            Some(h)
+        }
+        None => {
+            drop(feedback_rx);
+            None
+        }
+    };
+    let feedback = bridge.is_some().then_some(feedback_tx);
+    drop(commands_tx);
+    let solver_overruns = Arc::clone(&overruns);
     let rt = config.rt.clone();
     let virtual_time = options.virtual_time;
     let solver = thread::Builder::new()
@@ -246,9 +329,13 @@ pub fn run(
                     emulator,
                     &mut VirtualClock::new(),
                     &rt,
-                    log_tx,
-                    pub_tx,
-                    &commands,
+                    SolverQueues {
+                        log: log_tx,
+                        publish: pub_tx,
+                        feedback,
+                        commands,
+                        overruns: solver_overruns,
+                    },
                     &stop,
                 )
             } else {
@@ -256,9 +343,13 @@ pub fn run(
                     emulator,
                     &mut MonotonicClock::new((rt.spin_wait_us * 1e3).round() as u64),
                     &rt,
-                    log_tx,
-                    pub_tx,
-                    &commands,
+                    SolverQueues {
+                        log: log_tx,
+                        publish: pub_tx,
+                        feedback,
+                        commands,
+                        overruns: solver_overruns,
+                    },
                     &stop,
                 )
             };
@@ -270,6 +361,14 @@ pub fn run(
             cause,
         })?;
     let end = solver.join().map_err(|_| RunError::Panicked("solver"))?;
+    let (can, controller) = match bridge {
+        Some(h) => {
+            let (mut b, c) = h.join().map_err(|_| RunError::Panicked("CAN bridge"))?;
+            b.feedback_samples_dropped = end.feedback_dropped;
+            (Some(b), c)
+        }
+        None => (None, None),
+    };
     let shm = match publisher {
         Some(h) => h.join().map_err(|_| RunError::Panicked("publisher"))?,
         None => ShmFigures::default(),
@@ -293,9 +392,15 @@ pub fn run(
             ..shm
         },
         drop: end.emulator.report(),
+        can,
+        controller,
         verdict: None,
         error: end.error.as_ref().map(ToString::to_string),
     };
+    if let Some(b) = &report.can {
+        report.drop.controller_heartbeat_max_gap_ms = b.heartbeat.max_gap_ms;
+        report.drop.controller_heartbeat_timeouts = b.heartbeat.timeouts;
+    }
     if scenario.expect != Expectations::default() {
         report.verdict = Some(Verdict::evaluate(scenario, &report.drop));
     }
@@ -318,16 +423,31 @@ pub fn run(
     Ok(report)
 }
 
+/// The solver thread's ends of the queues.
+struct SolverQueues {
+    log: Sender<LogRecord>,
+    publish: Sender<StateSample>,
+    /// To the CAN bridge, when there is one.
+    feedback: Option<Sender<StateSample>>,
+    commands: Receiver<Command>,
+    overruns: Arc<AtomicU64>,
+}
+
 /// The solver thread's loop.
 fn solve<C: Clock>(
     mut emulator: Emulator,
     clock: &mut C,
     rt: &crate::config::RtConfig,
-    log_tx: Sender<LogRecord>,
-    pub_tx: Sender<StateSample>,
-    commands: &Receiver<Command>,
+    queues: SolverQueues,
     stop: &StopFlag,
 ) -> SolverEnd {
+    let SolverQueues {
+        log: log_tx,
+        publish: pub_tx,
+        feedback,
+        commands,
+        overruns,
+    } = queues;
     let period_ns = (1e9 / rt.rate_hz).round() as u64;
     let mut lp = FixedStepLoop::new(period_ns, rt.overrun);
     let mut compute = Histogram::new((100 * period_ns).max(10_000_000));
@@ -336,6 +456,9 @@ fn solve<C: Clock>(
         dropped: 0,
     };
     let mut publish_dropped = 0u64;
+    let mut feedback_dropped = 0u64;
+    let feedback_every = u64::from(rt.can_feedback_every_steps);
+    let mut power_good = true;
     let mut error = None;
     let mut interrupted_by = None;
     let steps = emulator.steps();
@@ -358,6 +481,17 @@ fn solve<C: Clock>(
         }
         if sample.step.is_multiple_of(log_every) {
             outbox.send(LogRecord::State(*sample));
+        }
+        if let Some(tx) = &feedback {
+            // Every feedback period, and at once when power-good changes.
+            let pg = sample.flags & crate::rt::sample::flags::POWER_GOOD != 0;
+            if (sample.step.is_multiple_of(feedback_every) || pg != power_good)
+                && tx.try_send(*sample).is_err()
+            {
+                feedback_dropped += 1;
+            }
+            power_good = pg;
+            overruns.store(info.overruns, Ordering::Relaxed);
         }
         let compute_ns = u64::try_from(work.elapsed().as_nanos()).unwrap_or(u64::MAX);
         compute.record(compute_ns);
@@ -401,11 +535,70 @@ fn solve<C: Clock>(
         emulator,
         log_dropped: outbox.dropped,
         publish_dropped,
+        feedback_dropped,
         error,
         loop_error,
         interrupted_by,
         realtime_warnings: Vec::new(),
     }
+}
+
+/// The CAN thread: the bridge on its bus, and on the in-process bus the reference controller
+/// too, until the solver closes the feedback queue.
+fn bridge_thread(
+    bus: &CanBus,
+    protocol: &Protocol,
+    settings: &BridgeSettings,
+    channels: &BridgeChannels,
+    speed_rpm: f64,
+) -> (BridgeReport, Option<ControllerReport>) {
+    let runtime = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(r) => r,
+        Err(e) => {
+            // Without a runtime there is no bridge: the run goes on, the report says why.
+            let mut report = BridgeReport {
+                bus: bus.name(),
+                ..BridgeReport::default()
+            };
+            report.link.last_error = Some(format!("starting the tokio runtime: {e}"));
+            while channels.feedback.recv().is_ok() {}
+            return (report, None);
+        }
+    };
+    runtime.block_on(async {
+        match bus {
+            CanBus::Interface(name) => {
+                let report = run_bridge(&SocketCan::new(name), protocol, settings, channels).await;
+                (report, None)
+            }
+            CanBus::Loopback { controller } => {
+                let bus = Loopback::new();
+                let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
+                let bridge = async {
+                    let report = run_bridge(&bus, protocol, settings, channels).await;
+                    // The controller stops with the bridge.
+                    let _ = done_tx.send(());
+                    report
+                };
+                let controller = async {
+                    match controller {
+                        Some(fault) => {
+                            let supervisor = Supervisor::new(speed_rpm, Periods::default(), *fault);
+                            let stop = async {
+                                let _ = done_rx.await;
+                            };
+                            Some(run_controller(&bus, protocol, supervisor, stop).await)
+                        }
+                        None => None,
+                    }
+                };
+                tokio::join!(bridge, controller)
+            }
+        }
+    })
 }
 
 /// The publisher thread: samples from the solver onto the iceoryx2 service until the solver

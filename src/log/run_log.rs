@@ -4,8 +4,9 @@
 //! counted, never waited on); the logger thread drains it into a [`RunLog`]. A write failure
 //! (disk full) stops the writing, not the draining, so the solver never blocks on the log.
 //!
-//! Log time: simulated time in nanoseconds for state, thermal and event messages; the step's
-//! deadline on the loop's clock for `/rt/timing`. State messages hold no wall-clock time, so equal
+//! Log time: simulated time in nanoseconds for state, thermal, event and CAN messages; the
+//! step's deadline on the loop's clock for `/rt/timing`. CAN messages carry the wall clock of the
+//! bridge (ns since the Unix epoch) as their publish time and in their `wall_time_ns`. State messages hold no wall-clock time, so equal
 //! records give byte-identical messages. Sequence numbers count from 1 on each channel, so a
 //! reader sees gaps per channel.
 
@@ -21,7 +22,8 @@ use serde::Serialize;
 
 use super::{CHUNK_SIZE_BYTES, LogError};
 use crate::rt::sample::{
-    BEARINGS, Event, EventKind, LogRecord, StateSample, StepTiming, ThermalSample, flags,
+    BEARINGS, CanDirection, CanRecord, Event, EventKind, LogRecord, StateSample, StepTiming,
+    ThermalSample, flags,
 };
 
 /// Topic of the rotor: spin, journal orbits, magnetic bearings, bus and flags.
@@ -37,6 +39,11 @@ pub const TOPIC_TIMING: &str = "/rt/timing";
 /// Topic of events.
 pub const TOPIC_EVENTS: &str = "/events";
 
+/// Topic of the CAN frames the bridge received.
+pub const TOPIC_CAN_RX: &str = "/can/rx";
+/// Topic of the CAN frames the bridge sent.
+pub const TOPIC_CAN_TX: &str = "/can/tx";
+
 /// Name of the logger thread.
 pub const LOGGER_THREAD_NAME: &str = "touchdown-logger";
 
@@ -46,15 +53,18 @@ const SCHEMA_SFD: &str = r#"{"type":"object","title":"touchdown.SfdForce","prope
 const SCHEMA_THERMAL: &str = r#"{"type":"object","title":"touchdown.BearingThermal","properties":{"time_s":{"type":"number"},"bearings":{"type":"array","items":{"type":"object","properties":{"inner_race_c":{"type":"number"},"balls_c":{"type":"number"},"outer_race_c":{"type":"number"},"housing_c":{"type":"number"},"shaft_c":{"type":"number"}}}}}}"#;
 const SCHEMA_TIMING: &str = r#"{"type":"object","title":"touchdown.StepTiming","properties":{"step":{"type":"integer"},"deadline_ns":{"type":"integer"},"lateness_ns":{"type":"integer"},"compute_ns":{"type":"integer"},"period_ns":{"type":"integer"},"overruns":{"type":"integer"}}}"#;
 const SCHEMA_EVENT: &str = r#"{"type":"object","title":"touchdown.Event","properties":{"time_s":{"type":"number"},"kind":{"type":"string"},"bearing":{"type":"integer"},"value":{"type":"number"}}}"#;
+const SCHEMA_CAN: &str = r#"{"type":"object","title":"touchdown.CanFrame","properties":{"time_s":{"type":"number","description":"simulated time of the latest state at the bridge"},"wall_time_ns":{"type":"integer","description":"wall clock at the bridge, ns since the Unix epoch"},"id":{"type":"integer"},"extended":{"type":"boolean"},"remote":{"type":"boolean"},"len":{"type":"integer"},"data":{"type":"string","description":"data bytes, hex"}}}"#;
 
 /// The channels, in the order of [`Channel`]: topic, schema name, schema.
-const CHANNELS: [(&str, &str, &str); 6] = [
+const CHANNELS: [(&str, &str, &str); 8] = [
     (TOPIC_ROTOR, "touchdown.RotorState", SCHEMA_ROTOR),
     (TOPIC_CONTACT, "touchdown.BearingContact", SCHEMA_CONTACT),
     (TOPIC_SFD, "touchdown.SfdForce", SCHEMA_SFD),
     (TOPIC_THERMAL, "touchdown.BearingThermal", SCHEMA_THERMAL),
     (TOPIC_TIMING, "touchdown.StepTiming", SCHEMA_TIMING),
     (TOPIC_EVENTS, "touchdown.Event", SCHEMA_EVENT),
+    (TOPIC_CAN_RX, "touchdown.CanFrame", SCHEMA_CAN),
+    (TOPIC_CAN_TX, "touchdown.CanFrame", SCHEMA_CAN),
 ];
 
 #[derive(Clone, Copy)]
@@ -65,6 +75,8 @@ enum Channel {
     Thermal,
     Timing,
     Events,
+    CanRx,
+    CanTx,
 }
 
 /// What a run log records about its run.
@@ -80,6 +92,9 @@ pub struct RunMeta {
     pub virtual_time: bool,
     /// The command line of the run.
     pub command_line: String,
+    /// The CAN bus of the bridge: an interface name, or `loopback` (in-process); `None`
+    /// without a bridge.
+    pub can_bus: Option<String>,
 }
 
 /// What [`RunLog::finish`] wrote.
@@ -290,6 +305,46 @@ struct EventMsg {
     value: Option<f64>,
 }
 
+#[derive(Serialize)]
+struct CanMsg {
+    time_s: f64,
+    wall_time_ns: u64,
+    id: u32,
+    extended: bool,
+    remote: bool,
+    len: u8,
+    data: HexBytes,
+}
+
+/// Data bytes as lowercase hex, without an allocation.
+struct HexBytes([u8; 8], u8);
+
+impl Serialize for HexBytes {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        const DIGITS: &[u8; 16] = b"0123456789abcdef";
+        let mut text = [0u8; 16];
+        let len = usize::from(self.1.min(8));
+        for (pair, b) in text.chunks_exact_mut(2).zip(&self.0[..len]) {
+            pair[0] = DIGITS[usize::from(b >> 4)];
+            pair[1] = DIGITS[usize::from(b & 0xF)];
+        }
+        // Only ASCII hex digits were written.
+        serializer.serialize_str(std::str::from_utf8(&text[..2 * len]).unwrap_or_default())
+    }
+}
+
+fn can_msg(c: &CanRecord) -> CanMsg {
+    CanMsg {
+        time_s: c.sim_time_s,
+        wall_time_ns: c.wall_time_ns,
+        id: c.frame.id,
+        extended: c.frame.extended,
+        remote: c.frame.remote,
+        len: c.frame.len,
+        data: HexBytes(c.frame.data, if c.frame.remote { 0 } else { c.frame.len }),
+    }
+}
+
 fn rotor_msg(s: &StateSample) -> RotorMsg {
     let journal = |b: usize| JournalMsg {
         x_um: s.journal_xy_m[b][0] * 1e6,
@@ -415,6 +470,7 @@ impl RunLog {
             ("virtual_time", meta.virtual_time.to_string()),
             ("command_line", meta.command_line.clone()),
             ("config_toml", meta.config_toml.clone()),
+            ("can_bus", meta.can_bus.clone().unwrap_or_default()),
         ];
         writer
             .write_metadata(&mcap::records::Metadata {
@@ -456,6 +512,17 @@ impl RunLog {
         log_time_ns: u64,
         value: &T,
     ) -> Result<(), LogError> {
+        self.put_published(channel, log_time_ns, log_time_ns, value)
+    }
+
+    /// Writes one message with a publish time of its own.
+    fn put_published<T: Serialize>(
+        &mut self,
+        channel: Channel,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        value: &T,
+    ) -> Result<(), LogError> {
         let c = channel as usize;
         let sequence = self.sequences[c].wrapping_add(1);
         self.buffer.clear();
@@ -470,7 +537,7 @@ impl RunLog {
             channel_id: self.channels[c],
             sequence,
             log_time: log_time_ns,
-            publish_time: log_time_ns,
+            publish_time: publish_time_ns,
         };
         self.writer
             .write_to_known_channel(&header, &self.buffer)
@@ -498,6 +565,18 @@ impl RunLog {
             }
             LogRecord::Event(e) => {
                 self.put(Channel::Events, log_time_ns(e.sim_time_s), &event_msg(e))
+            }
+            LogRecord::Can(c) => {
+                let channel = match c.direction {
+                    CanDirection::Rx => Channel::CanRx,
+                    CanDirection::Tx => Channel::CanTx,
+                };
+                self.put_published(
+                    channel,
+                    log_time_ns(c.sim_time_s),
+                    c.wall_time_ns,
+                    &can_msg(c),
+                )
             }
         }
     }

@@ -5,10 +5,15 @@
 //! Power-loss logic: when power-good falls it requests a shutdown for power loss, disables the
 //! amplifiers and the levitation loop and applies the brake (all in the reply to that very
 //! feedback, so its latency is the feedback period plus the transport); it counts each drop (a
-//! contact after a power loss) with the damage the emulator reports for it. A [`Fault`] makes it
-//! misbehave on purpose so that scenario tests are seen to fail when they should.
+//! contact after a power loss) with the damage the emulator reports for it. It fails safe the
+//! same way, with a shutdown for a fault, when the rotor touches down while it should be
+//! levitated, or when the feedback stops for longer than its timeout. When power-good returns
+//! it levitates and spins up again. A [`Fault`] makes it misbehave on purpose so that scenario
+//! tests are seen to fail when they should.
 
 use serde::Serialize;
+
+use crate::can::ShutdownReason;
 
 /// A deliberate misbehaviour.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -77,17 +82,31 @@ pub struct CommandOut {
 pub struct Outgoing {
     /// A command message (periodic, and at once on a change).
     pub command: Option<CommandOut>,
-    /// A shutdown request for power loss.
-    pub shutdown: bool,
+    /// A shutdown request, with its reason.
+    pub shutdown: Option<ShutdownReason>,
     /// A heartbeat with its alive counter and state.
     pub heartbeat: Option<(u8, SupervisorState)>,
+}
+
+/// What made the supervisor shut the machine down.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DropCause {
+    /// Power-good fell.
+    PowerLoss,
+    /// The rotor touched down while levitated and powered.
+    Touchdown,
+    /// No feedback for longer than the timeout.
+    FeedbackLost,
 }
 
 /// One drop the supervisor counted.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DropRecord {
-    /// When power-good fell.
-    pub power_good_lost_s: f64,
+    /// Why.
+    pub cause: DropCause,
+    /// When it saw the cause (its own clock).
+    pub detected_s: f64,
     /// When it requested the shutdown.
     pub shutdown_s: Option<f64>,
     /// First contact it saw after the power loss.
@@ -103,14 +122,18 @@ pub struct Periods {
     pub command_s: f64,
     /// CTRL_HEARTBEAT period.
     pub heartbeat_s: f64,
+    /// Feedback silence after which it shuts down for a fault.
+    pub feedback_timeout_s: f64,
 }
 
 impl Default for Periods {
-    /// The protocol's default rates: commands at 100 Hz, heartbeats at 10 Hz.
+    /// The protocol's default rates (commands at 100 Hz, heartbeats at 10 Hz) and a feedback
+    /// timeout of 20 ms (twenty 1 kHz feedback periods).
     fn default() -> Self {
         Self {
             command_s: 0.01,
             heartbeat_s: 0.1,
+            feedback_timeout_s: 0.02,
         }
     }
 }
@@ -126,8 +149,9 @@ pub struct Supervisor {
     next_command_s: f64,
     next_heartbeat_s: f64,
     alive: u8,
-    pending_shutdown_s: Option<f64>,
+    pending_shutdown: Option<(f64, ShutdownReason)>,
     was_power_good: bool,
+    last_feedback_s: Option<f64>,
     drops: Vec<DropRecord>,
 }
 
@@ -148,8 +172,9 @@ impl Supervisor {
             next_command_s: 0.0,
             next_heartbeat_s: 0.0,
             alive: 0,
-            pending_shutdown_s: None,
+            pending_shutdown: None,
             was_power_good: true,
+            last_feedback_s: None,
             drops: Vec::new(),
         }
     }
@@ -169,27 +194,12 @@ impl Supervisor {
         if self.state == SupervisorState::Init {
             self.state = SupervisorState::Levitating;
         }
+        self.last_feedback_s = Some(fb.time_s);
         let mut out = Outgoing::default();
         if self.was_power_good && !fb.power_good {
-            self.drops.push(DropRecord {
-                power_good_lost_s: fb.time_s,
-                shutdown_s: None,
-                touchdown_s: None,
-                damage: None,
-            });
-            self.state = SupervisorState::ShuttingDown;
-            self.command = CommandOut {
-                levitation_enable: false,
-                amplifier_enable: false,
-                brake: true,
-                speed_setpoint_rpm: 0.0,
-            };
-            out.command = Some(self.command);
-            self.pending_shutdown_s = match self.fault {
-                Fault::NoShutdown => None,
-                Fault::LateShutdown { delay_ms } => Some(fb.time_s + delay_ms * 1e-3),
-                Fault::None | Fault::StoppedHeartbeat { .. } => Some(fb.time_s),
-            };
+            out.command = Some(self.shut_down(fb.time_s, DropCause::PowerLoss));
+        } else if self.state == SupervisorState::Levitating && fb.power_good && fb.contact {
+            out.command = Some(self.shut_down(fb.time_s, DropCause::Touchdown));
         }
         if !self.was_power_good && fb.power_good && self.state != SupervisorState::Levitating {
             // Power back: levitate and spin up again.
@@ -203,7 +213,11 @@ impl Supervisor {
             out.command = Some(self.command);
         }
         self.was_power_good = fb.power_good;
-        if let Some(d) = self.drops.last_mut().filter(|_| !fb.power_good) {
+        if let Some(d) = self
+            .drops
+            .last_mut()
+            .filter(|_| self.state != SupervisorState::Levitating)
+        {
             if fb.contact && d.touchdown_s.is_none() {
                 d.touchdown_s = Some(fb.time_s);
             }
@@ -222,19 +236,55 @@ impl Supervisor {
         }
     }
 
+    /// Fails safe: counts a drop, disables levitation and amplifiers, brakes, and schedules
+    /// the shutdown request as the fault allows. Returns the command to send at once.
+    fn shut_down(&mut self, now_s: f64, cause: DropCause) -> CommandOut {
+        self.drops.push(DropRecord {
+            cause,
+            detected_s: now_s,
+            shutdown_s: None,
+            touchdown_s: None,
+            damage: None,
+        });
+        self.state = SupervisorState::ShuttingDown;
+        self.command = CommandOut {
+            levitation_enable: false,
+            amplifier_enable: false,
+            brake: true,
+            speed_setpoint_rpm: 0.0,
+        };
+        let reason = match cause {
+            DropCause::PowerLoss => ShutdownReason::PowerLoss,
+            DropCause::Touchdown | DropCause::FeedbackLost => ShutdownReason::Fault,
+        };
+        self.pending_shutdown = match self.fault {
+            Fault::NoShutdown => None,
+            Fault::LateShutdown { delay_ms } => Some((now_s + delay_ms * 1e-3, reason)),
+            Fault::None | Fault::StoppedHeartbeat { .. } => Some((now_s, reason)),
+        };
+        self.command
+    }
+
     /// What is due at `now_s` without new feedback (periodic messages, a delayed shutdown).
     pub fn poll(&mut self, now_s: f64) -> Outgoing {
         let mut out = Outgoing::default();
-        if let Some(at) = self.pending_shutdown_s
+        if self.state == SupervisorState::Levitating
+            && self
+                .last_feedback_s
+                .is_some_and(|t| now_s - t > self.periods.feedback_timeout_s)
+        {
+            out.command = Some(self.shut_down(now_s, DropCause::FeedbackLost));
+        }
+        if let Some((at, reason)) = self.pending_shutdown
             && now_s >= at
         {
-            self.pending_shutdown_s = None;
-            out.shutdown = true;
+            self.pending_shutdown = None;
+            out.shutdown = Some(reason);
             if let Some(d) = self.drops.last_mut() {
                 d.shutdown_s = Some(now_s);
             }
         }
-        if now_s >= self.next_command_s {
+        if out.command.is_some() || now_s >= self.next_command_s {
             self.next_command_s = now_s + self.periods.command_s;
             out.command = Some(self.command);
         }

@@ -1,4 +1,6 @@
 //! The virtual bench: the reference AMB supervisor that speaks the protocol (its logic in
-//! [`controller`]); the CAN wiring and the vcan runner build on it.
+//! [`controller`], on a CAN bus in [`run`]); the vcan runner for kernels without CAN is
+//! `rig/vcan-vm.sh` at the top of the repository.
 
 pub mod controller;
+pub mod run;

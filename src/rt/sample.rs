@@ -25,6 +25,12 @@ pub mod flags {
     pub const BACKWARD_WHIRL: u32 = 1 << 5;
     /// The levitation loop is enabled.
     pub const LEVITATION_ENABLED: u32 = 1 << 6;
+    /// Injected CAN silence: the bridge sends no feedback.
+    pub const CAN_SILENT: u32 = 1 << 7;
+    /// Injected heartbeat loss: the bridge discards the controller's heartbeats.
+    pub const HEARTBEAT_DROPPED: u32 = 1 << 8;
+    /// Injected sensor fault: [`super::StateSample::sensor_xy_m`] is stuck or noisy.
+    pub const SENSOR_FAULT: u32 = 1 << 9;
 }
 
 /// One instant of the emulated machine, as the solver publishes it. `repr(C)`, fixed size.
@@ -32,7 +38,7 @@ pub mod flags {
 /// monitor refuses a new emulator's service instead of misreading it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, ZeroCopySend)]
-#[type_name("touchdown::StateSample/1")]
+#[type_name("touchdown::StateSample/2")]
 pub struct StateSample {
     /// Solver step index.
     pub step: u64,
@@ -46,6 +52,9 @@ pub struct StateSample {
     pub journal_xy_m: [[f64; 2]; BEARINGS],
     /// Journal displacement at each magnetic bearing (what its position sensor reads).
     pub amb_xy_m: [[f64; 2]; BEARINGS],
+    /// What the controller is told the position sensors read (`EMU_POS_A/B`): `amb_xy_m`, or
+    /// the scenario's stuck or noisy reading.
+    pub sensor_xy_m: [[f64; 2]; BEARINGS],
     /// Coil control current of each magnetic bearing axis.
     pub amb_current_a: [[f64; 2]; BEARINGS],
     /// Force of each magnetic bearing on the rotor.
@@ -128,6 +137,32 @@ pub enum EventKind {
     LogQueueFull,
     /// A command arrived.
     Command,
+    /// The bus rose above its undervoltage threshold again.
+    PowerGoodRestored,
+    /// The controller requested a shutdown (`value`: the reason's code in `CTRL_SHUTDOWN`).
+    ShutdownRequested,
+    /// Injected: the position sensors report a frozen reading.
+    SensorStuck,
+    /// Injected: the position sensors report noise (`value`: amplitude in µm).
+    SensorNoise,
+    /// Injected: the bridge sends no feedback.
+    CanSilence,
+    /// Injected: the bridge discards the controller's heartbeats.
+    HeartbeatLoss,
+    /// An injected fault's window ended.
+    InjectedFaultEnd,
+    /// The CAN interface failed (down, gone): the bridge retries with backoff.
+    CanLinkDown,
+    /// The CAN interface is open (again).
+    CanLinkUp,
+    /// A frame the bridge could not use (`value`: its id).
+    CanBadFrame,
+    /// A rolling counter jumped: frames lost or repeated (`value`: the id).
+    CanCounterJump,
+    /// No controller heartbeat for longer than the timeout.
+    ControllerHeartbeatLost,
+    /// Controller heartbeats again after a loss.
+    ControllerHeartbeatRestored,
 }
 
 /// An event of the run.
@@ -156,4 +191,29 @@ pub enum LogRecord {
     Thermal(ThermalSample),
     /// An event.
     Event(Event),
+    /// A raw CAN frame the bridge sent or received.
+    Can(CanRecord),
+}
+
+/// Which way a logged CAN frame went, seen from the emulator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CanDirection {
+    /// Received from the bus (`/can/rx`).
+    Rx,
+    /// Sent to the bus (`/can/tx`).
+    Tx,
+}
+
+/// A raw CAN frame on the bridge's bus, with both clocks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CanRecord {
+    /// Received or sent.
+    pub direction: CanDirection,
+    /// Wall-clock time at the bridge: nanoseconds since the Unix epoch (candump's clock).
+    pub wall_time_ns: u64,
+    /// The emulator's simulated time in the latest state the bridge had.
+    pub sim_time_s: f64,
+    /// The frame as it was on the bus.
+    pub frame: crate::can::Frame,
 }

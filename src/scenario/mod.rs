@@ -40,6 +40,44 @@ pub enum EventKind {
     AmplifierReset,
     /// The drive spins the rotor to `speed_rpm`.
     SpinTo,
+    /// The position sensors report the reading of this instant for `duration_s`.
+    SensorStuck,
+    /// The position sensors report uniform noise of ±`amplitude_um` on top of the truth for
+    /// `duration_s` (seeded by the step: the same in every run).
+    SensorNoise,
+    /// The bridge sends no feedback for `duration_s` (the controller hears nothing).
+    CanSilence,
+    /// The bridge discards the controller's heartbeats for `duration_s` (as if the link lost
+    /// them).
+    HeartbeatLoss,
+}
+
+impl EventKind {
+    /// Its name in a scenario file.
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::PowerLoss => "power_loss",
+            EventKind::PowerRestore => "power_restore",
+            EventKind::AmplifierTrip => "amplifier_trip",
+            EventKind::AmplifierReset => "amplifier_reset",
+            EventKind::SpinTo => "spin_to",
+            EventKind::SensorStuck => "sensor_stuck",
+            EventKind::SensorNoise => "sensor_noise",
+            EventKind::CanSilence => "can_silence",
+            EventKind::HeartbeatLoss => "heartbeat_loss",
+        }
+    }
+
+    /// Whether the event lasts `duration_s`.
+    pub fn has_duration(self) -> bool {
+        matches!(
+            self,
+            EventKind::SensorStuck
+                | EventKind::SensorNoise
+                | EventKind::CanSilence
+                | EventKind::HeartbeatLoss
+        )
+    }
 }
 
 /// One event of the timeline.
@@ -53,6 +91,12 @@ pub struct TimedEvent {
     /// Target speed of `spin_to`.
     #[serde(default)]
     pub speed_rpm: Option<f64>,
+    /// How long an injected fault lasts.
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// Noise amplitude of `sensor_noise`.
+    #[serde(default)]
+    pub amplitude_um: Option<f64>,
 }
 
 /// A scenario.
@@ -74,14 +118,48 @@ pub struct Scenario {
     pub expect: Expectations,
 }
 
+/// What a shutdown's latency is measured from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Trigger {
+    /// The DC bus falling below its undervoltage threshold.
+    #[default]
+    PowerGoodLost,
+    /// The first journal contact after the rotor lost its support.
+    Touchdown,
+    /// The start of the first injected CAN silence.
+    CanSilence,
+}
+
+impl Trigger {
+    fn describe(self) -> &'static str {
+        match self {
+            Trigger::PowerGoodLost => "power-good falling",
+            Trigger::Touchdown => "touchdown",
+            Trigger::CanSilence => "the CAN silence starting",
+        }
+    }
+}
+
 /// What a scenario expects of the run; every key is optional.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Expectations {
-    /// The controller requests a shutdown at most this long after power-good falls.
+    /// The controller requests a shutdown at most this long after the trigger.
     pub shutdown_within_ms: Option<f64>,
-    /// The controller detects the drop (requests a shutdown for power loss).
+    /// What `shutdown_within_ms` counts from.
+    #[serde(default)]
+    pub shutdown_after: Trigger,
+    /// The reason the shutdown request gives (`power_loss`, `operator`, `fault`).
+    pub shutdown_reason: Option<String>,
+    /// The controller detects the drop: the rotor touches down and the controller requests a
+    /// shutdown after its support went.
     pub drop_detected: Option<bool>,
+    /// Longest gap between the controller's heartbeats the emulator may see (gaps the scenario
+    /// injects do not count).
+    pub max_heartbeat_gap_ms: Option<f64>,
+    /// How many times the emulator must see the controller's heartbeat time out.
+    pub heartbeat_timeouts: Option<u32>,
     /// Whether the drop ends in backward whirl (false: it must not).
     pub backward_whirl: Option<bool>,
     /// Largest rotor–inner-race contact force allowed.
@@ -128,10 +206,22 @@ impl Scenario {
             ("expect.shutdown_within_ms", e.shutdown_within_ms),
             ("expect.max_contact_force_n", e.max_contact_force_n),
             ("expect.max_ball_temp_rise_c", e.max_ball_temp_rise_c),
+            ("expect.max_heartbeat_gap_ms", e.max_heartbeat_gap_ms),
         ] {
             if let Some(v) = v {
                 positive(key, v)?;
             }
+        }
+        if let Some(reason) = &e.shutdown_reason
+            && !crate::can::ShutdownReason::DBC_NAMES.contains(&reason.as_str())
+        {
+            return Err(Invalid::new(
+                "expect.shutdown_reason",
+                format!(
+                    "{reason:?} is not one of {:?}",
+                    crate::can::ShutdownReason::DBC_NAMES
+                ),
+            ));
         }
         if let Some(v) = self.initial_speed_rpm {
             crate::config::non_negative("initial_speed_rpm", v)?;
@@ -162,6 +252,38 @@ impl Scenario {
                     return Err(Invalid::new(
                         format!("{key}.speed_rpm"),
                         "only spin_to takes a speed_rpm",
+                    ));
+                }
+                (_, None) => {}
+            }
+            match (e.kind.has_duration(), e.duration_s) {
+                (true, None) => {
+                    return Err(Invalid::new(
+                        format!("{key}.duration_s"),
+                        format!("{} needs a duration_s", e.kind.name()),
+                    ));
+                }
+                (true, Some(d)) => positive(&format!("{key}.duration_s"), d)?,
+                (false, Some(_)) => {
+                    return Err(Invalid::new(
+                        format!("{key}.duration_s"),
+                        format!("{} takes no duration_s", e.kind.name()),
+                    ));
+                }
+                (false, None) => {}
+            }
+            match (e.kind, e.amplitude_um) {
+                (EventKind::SensorNoise, None) => {
+                    return Err(Invalid::new(
+                        format!("{key}.amplitude_um"),
+                        "sensor_noise needs an amplitude_um",
+                    ));
+                }
+                (EventKind::SensorNoise, Some(a)) => positive(&format!("{key}.amplitude_um"), a)?,
+                (_, Some(_)) => {
+                    return Err(Invalid::new(
+                        format!("{key}.amplitude_um"),
+                        "only sensor_noise takes an amplitude_um",
                     ));
                 }
                 (_, None) => {}
@@ -210,32 +332,81 @@ impl Verdict {
         let ms = |v: Option<f64>| v.map_or_else(|| "none".to_string(), |v| format!("{v:.3} ms"));
         let mut checks = Vec::new();
         if let Some(limit) = e.shutdown_within_ms {
-            let latency = report.shutdown_latency_ms;
+            let trigger_s = match e.shutdown_after {
+                Trigger::PowerGoodLost => report.power_good_lost_s,
+                Trigger::Touchdown => report.touchdown_time_s,
+                Trigger::CanSilence => report.can_silence_s,
+            };
+            let latency = match (trigger_s, report.shutdown_s) {
+                (Some(t), Some(at)) if at >= t => Some((at - t) * 1e3),
+                _ => None,
+            };
+            let trigger = e.shutdown_after.describe();
             checks.push(Check {
                 name: "shutdown_within_ms",
-                expected: format!("a shutdown request within {limit} ms of power-good falling"),
-                actual: match (report.power_good_lost_s, latency) {
-                    (None, _) => "power-good never fell".to_string(),
-                    (Some(_), None) => "no shutdown request after power-good fell".to_string(),
-                    (Some(_), l) => format!("shutdown requested after {}", ms(l)),
+                expected: format!("a shutdown request within {limit} ms of {trigger}"),
+                actual: match (trigger_s, report.shutdown_s, latency) {
+                    (None, _, _) => format!("no {trigger}"),
+                    (Some(_), None, _) => format!("no shutdown request after {trigger}"),
+                    (Some(_), Some(at), None) => {
+                        format!("the shutdown request came before {trigger}, at {at:.4} s")
+                    }
+                    (Some(_), Some(_), l) => format!("shutdown requested after {}", ms(l)),
                 },
                 pass: latency.is_some_and(|l| l <= limit),
             });
         }
+        if let Some(want) = &e.shutdown_reason {
+            let got = report.shutdown_reason.map(|r| r.dbc_name());
+            checks.push(Check {
+                name: "shutdown_reason",
+                expected: format!("a shutdown request for {want}"),
+                actual: got.map_or_else(
+                    || "no shutdown request".to_string(),
+                    |r| format!("a shutdown request for {r}"),
+                ),
+                pass: got == Some(want.as_str()),
+            });
+        }
         if let Some(want) = e.drop_detected {
-            let detected = report.touchdown_time_s.is_some()
-                && report.shutdown_reason == Some(crate::emulator::ShutdownReason::PowerLoss);
+            let detected = match (report.drop_start_s, report.shutdown_s) {
+                (Some(start), Some(at)) => report.touchdown_time_s.is_some() && at >= start,
+                _ => false,
+            };
             checks.push(Check {
                 name: "drop_detected",
                 expected: format!("drop detected by the controller: {want}"),
                 actual: format!(
-                    "touchdown {}, shutdown reason {:?}",
+                    "touchdown {}, shutdown request {}",
                     report
                         .touchdown_time_s
                         .map_or("none".to_string(), |t| format!("at {t:.4} s")),
-                    report.shutdown_reason
+                    report.shutdown_s.map_or("none".to_string(), |t| format!(
+                        "at {t:.4} s ({})",
+                        report.shutdown_reason.map_or("?", |r| r.dbc_name())
+                    )),
                 ),
                 pass: detected == want,
+            });
+        }
+        if let Some(limit) = e.max_heartbeat_gap_ms {
+            let gap = report.controller_heartbeat_max_gap_ms;
+            checks.push(Check {
+                name: "max_heartbeat_gap_ms",
+                expected: format!("controller heartbeats at most {limit} ms apart"),
+                actual: gap.map_or_else(
+                    || "no controller heartbeat seen".to_string(),
+                    |g| format!("longest gap {g:.1} ms"),
+                ),
+                pass: gap.is_some_and(|g| g <= limit),
+            });
+        }
+        if let Some(want) = e.heartbeat_timeouts {
+            checks.push(Check {
+                name: "heartbeat_timeouts",
+                expected: format!("{want} controller heartbeat timeout(s) seen by the emulator"),
+                actual: format!("{}", report.controller_heartbeat_timeouts),
+                pass: report.controller_heartbeat_timeouts == want,
             });
         }
         if let Some(want) = e.backward_whirl {

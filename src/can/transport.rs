@@ -1,0 +1,263 @@
+//! The buses a CAN endpoint (the bridge, the reference controller, a traffic generator) runs
+//! on, behind one pair of traits so the same code drives all of them:
+//!
+//! - [`SocketCan`]: a named SocketCAN interface (`vcan0`, `can0`) through the tokio sockets of
+//!   the `socketcan` crate;
+//! - [`Loopback`]: an in-process bus of any number of endpoints, for the built-in default run
+//!   and for tests. Like a CAN bus, an endpoint hears every frame but its own; like a socket,
+//!   an endpoint that does not keep up loses frames from its full receive queue (counted).
+//!
+//! A [`Transport`] opens [`Link`]s; a link that fails (interface down, removed) is dropped and the
+//! transport opened again by the caller, with backoff.
+
+use std::future::Future;
+use std::io;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+
+use socketcan::{EmbeddedFrame, ExtendedId, Id, StandardId};
+use tokio::sync::{mpsc, watch};
+
+use super::Frame;
+
+/// An open connection to a bus. Both directions work at once through `&self`.
+pub trait Link: Send + Sync + 'static {
+    /// Sends one frame.
+    fn send(&self, frame: &Frame) -> impl Future<Output = io::Result<()>> + Send;
+    /// The next frame from the bus. Cancel-safe: a dropped call loses no frame.
+    fn recv(&self) -> impl Future<Output = io::Result<Frame>> + Send;
+}
+
+/// A bus that links can be opened on.
+pub trait Transport: Send + Sync + 'static {
+    /// The links it opens.
+    type Link: Link;
+    /// The bus's name as logs and reports give it (`vcan0`, `loopback`).
+    fn name(&self) -> &str;
+    /// Opens a link. Must be called inside a tokio runtime.
+    fn open(&self) -> io::Result<Self::Link>;
+}
+
+/// A SocketCAN interface by name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SocketCan {
+    interface: String,
+}
+
+impl SocketCan {
+    /// The interface `interface` (opened later, by [`Transport::open`]).
+    pub fn new(interface: &str) -> SocketCan {
+        SocketCan {
+            interface: interface.to_string(),
+        }
+    }
+}
+
+/// An open SocketCAN raw socket.
+pub struct SocketCanLink {
+    socket: socketcan::tokio::CanSocket,
+}
+
+impl Transport for SocketCan {
+    type Link = SocketCanLink;
+
+    fn name(&self) -> &str {
+        &self.interface
+    }
+
+    fn open(&self) -> io::Result<SocketCanLink> {
+        let socket = socketcan::tokio::CanSocket::open(&self.interface).map_err(|e| {
+            io::Error::new(
+                e.kind(),
+                format!("opening CAN interface {}: {e}", self.interface),
+            )
+        })?;
+        Ok(SocketCanLink { socket })
+    }
+}
+
+/// The `socketcan` frame of `frame`.
+pub fn to_socketcan(frame: &Frame) -> io::Result<socketcan::CanFrame> {
+    let bad = |what: String| io::Error::new(io::ErrorKind::InvalidInput, what);
+    let id: Id = if frame.extended {
+        ExtendedId::new(frame.id)
+            .ok_or_else(|| bad(format!("0x{:X} is not a 29-bit id", frame.id)))?
+            .into()
+    } else {
+        u16::try_from(frame.id)
+            .ok()
+            .and_then(StandardId::new)
+            .ok_or_else(|| bad(format!("0x{:X} is not an 11-bit id", frame.id)))?
+            .into()
+    };
+    let len = usize::from(frame.len);
+    let built = if frame.remote {
+        socketcan::CanFrame::new_remote(id, len)
+    } else {
+        frame
+            .data
+            .get(..len)
+            .and_then(|data| socketcan::CanFrame::new(id, data))
+    };
+    built.ok_or_else(|| bad(format!("a classic frame has at most 8 bytes, not {len}")))
+}
+
+/// The frame of a `socketcan` frame (error frames keep their error class as the id).
+pub fn from_socketcan(frame: &socketcan::CanFrame) -> Frame {
+    let (id, extended) = match frame.id() {
+        Id::Standard(s) => (u32::from(s.as_raw()), false),
+        Id::Extended(e) => (e.as_raw(), true),
+    };
+    let mut data = [0u8; 8];
+    let payload = frame.data();
+    let n = payload.len().min(8);
+    data[..n].copy_from_slice(&payload[..n]);
+    Frame {
+        id,
+        extended,
+        remote: frame.is_remote_frame(),
+        len: u8::try_from(frame.dlc().min(8)).unwrap_or(8),
+        data,
+    }
+}
+
+impl Link for SocketCanLink {
+    async fn send(&self, frame: &Frame) -> io::Result<()> {
+        let f = to_socketcan(frame)?;
+        self.socket.write_frame(f).await
+    }
+
+    async fn recv(&self) -> io::Result<Frame> {
+        let f = self.socket.read_frame().await?;
+        Ok(from_socketcan(&f))
+    }
+}
+
+/// Frames an endpoint of a [`Loopback`] bus holds before it loses them.
+pub const LOOPBACK_QUEUE_FRAMES: usize = 8192;
+
+struct Endpoint {
+    id: u64,
+    tx: mpsc::Sender<Frame>,
+}
+
+struct Bus {
+    endpoints: Mutex<Vec<Endpoint>>,
+    next_id: AtomicU64,
+    lost: AtomicU64,
+    up: watch::Sender<bool>,
+}
+
+/// An in-process CAN bus. Clones are the same bus.
+#[derive(Clone)]
+pub struct Loopback {
+    bus: Arc<Bus>,
+}
+
+impl Default for Loopback {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Loopback {
+    /// A bus with no endpoints, up.
+    pub fn new() -> Loopback {
+        Loopback {
+            bus: Arc::new(Bus {
+                endpoints: Mutex::new(Vec::new()),
+                next_id: AtomicU64::new(0),
+                lost: AtomicU64::new(0),
+                up: watch::Sender::new(true),
+            }),
+        }
+    }
+
+    /// Takes the bus down (open links fail, opening fails) or brings it up: a test's hand on
+    /// the interface.
+    pub fn set_up(&self, up: bool) {
+        self.bus.up.send_replace(up);
+    }
+
+    /// Frames lost so far because a receiving endpoint's queue was full.
+    pub fn lost_frames(&self) -> u64 {
+        self.bus.lost.load(Ordering::Relaxed)
+    }
+}
+
+/// One endpoint of a [`Loopback`] bus.
+pub struct LoopbackLink {
+    bus: Arc<Bus>,
+    id: u64,
+    rx: tokio::sync::Mutex<mpsc::Receiver<Frame>>,
+    up: watch::Receiver<bool>,
+}
+
+fn down_error() -> io::Error {
+    io::Error::new(io::ErrorKind::NotConnected, "the loopback bus is down")
+}
+
+impl Transport for Loopback {
+    type Link = LoopbackLink;
+
+    fn name(&self) -> &str {
+        "loopback"
+    }
+
+    fn open(&self) -> io::Result<LoopbackLink> {
+        if !*self.bus.up.borrow() {
+            return Err(down_error());
+        }
+        let (tx, rx) = mpsc::channel(LOOPBACK_QUEUE_FRAMES);
+        let id = self.bus.next_id.fetch_add(1, Ordering::Relaxed);
+        self.bus
+            .endpoints
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .push(Endpoint { id, tx });
+        Ok(LoopbackLink {
+            bus: Arc::clone(&self.bus),
+            id,
+            rx: tokio::sync::Mutex::new(rx),
+            up: self.bus.up.subscribe(),
+        })
+    }
+}
+
+impl Drop for LoopbackLink {
+    fn drop(&mut self) {
+        self.bus
+            .endpoints
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .retain(|e| e.id != self.id);
+    }
+}
+
+impl Link for LoopbackLink {
+    async fn send(&self, frame: &Frame) -> io::Result<()> {
+        if !*self.up.borrow() {
+            return Err(down_error());
+        }
+        let endpoints = self
+            .bus
+            .endpoints
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        for e in endpoints.iter().filter(|e| e.id != self.id) {
+            if e.tx.try_send(*frame).is_err() {
+                self.bus.lost.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        Ok(())
+    }
+
+    async fn recv(&self) -> io::Result<Frame> {
+        let mut up = self.up.clone();
+        let mut rx = self.rx.lock().await;
+        tokio::select! {
+            frame = rx.recv() => frame.ok_or_else(down_error),
+            _ = up.wait_for(|up| !*up) => Err(down_error()),
+        }
+    }
+}
