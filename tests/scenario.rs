@@ -59,9 +59,13 @@ fn report() -> DropReport {
         max_ball_temp_rise_c: 13.0,
         final_spin_speed_rpm: 19_700.0,
         power_good_lost_s: Some(0.2082),
+        drop_start_s: Some(0.2),
+        can_silence_s: None,
         shutdown_s: Some(0.2112),
         shutdown_reason: Some(ShutdownReason::PowerLoss),
         shutdown_latency_ms: Some(3.0),
+        controller_heartbeat_max_gap_ms: Some(101.0),
+        controller_heartbeat_timeouts: 0,
     }
 }
 
@@ -80,7 +84,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     assert!(!v.pass);
 
     let mut late = report();
-    late.shutdown_latency_ms = Some(5.001);
+    late.shutdown_s = Some(0.2082 + 5.001e-3);
     late.backward_whirl = false;
     let v = Verdict::evaluate(&scenario, &late);
     assert_eq!(
@@ -120,6 +124,85 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
         ["max_contact_force_n"],
         "20.0 °C is within a 20 °C limit"
     );
+}
+
+#[test]
+fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
+    let scenario = parse(
+        "name = \"t\"\nduration_s = 1.0\n[expect]\nshutdown_within_ms = 5.0\nshutdown_after = \"touchdown\"\nshutdown_reason = \"fault\"\nmax_heartbeat_gap_ms = 100.0\nheartbeat_timeouts = 1\n",
+    )
+    .expect("valid");
+    let mut r = report();
+    // Touchdown at 0.2193 s; a shutdown 4 ms later for a fault.
+    r.shutdown_s = Some(0.2233);
+    r.shutdown_reason = Some(ShutdownReason::Fault);
+    r.controller_heartbeat_timeouts = 1;
+    r.controller_heartbeat_max_gap_ms = Some(100.0);
+    let v = Verdict::evaluate(&scenario, &r);
+    assert!(v.pass, "{v:#?}");
+    // A shutdown before the trigger does not count as one after it.
+    r.shutdown_s = Some(0.21);
+    r.controller_heartbeat_max_gap_ms = Some(100.5);
+    r.shutdown_reason = Some(ShutdownReason::PowerLoss);
+    r.controller_heartbeat_timeouts = 0;
+    let v = Verdict::evaluate(&scenario, &r);
+    let failed: Vec<_> = v
+        .checks
+        .iter()
+        .filter(|c| !c.pass)
+        .map(|c| c.name)
+        .collect();
+    assert_eq!(
+        failed,
+        [
+            "shutdown_within_ms",
+            "shutdown_reason",
+            "max_heartbeat_gap_ms",
+            "heartbeat_timeouts"
+        ]
+    );
+    assert!(
+        v.checks[0].actual.contains("before touchdown"),
+        "{}",
+        v.checks[0].actual
+    );
+}
+
+#[test]
+fn injected_faults_need_their_durations_and_amplitudes() {
+    let base = "name = \"x\"\nduration_s = 1.0\n[[events]]\nat_s = 0.1\n";
+    for (event, key) in [
+        ("kind = \"can_silence\"\n", "events[0].duration_s"),
+        (
+            "kind = \"sensor_noise\"\nduration_s = 0.1\n",
+            "events[0].amplitude_um",
+        ),
+        (
+            "kind = \"power_loss\"\nduration_s = 0.1\n",
+            "events[0].duration_s",
+        ),
+        (
+            "kind = \"sensor_stuck\"\nduration_s = 0.1\namplitude_um = 3.0\n",
+            "events[0].amplitude_um",
+        ),
+        (
+            "kind = \"heartbeat_loss\"\nduration_s = -1.0\n",
+            "events[0].duration_s",
+        ),
+    ] {
+        let e = parse(&format!("{base}{event}")).expect_err(event);
+        assert!(e.contains(key), "{e} should name {key}");
+    }
+    let e = parse("name = \"x\"\nduration_s = 1.0\n[expect]\nshutdown_reason = \"panic\"\n")
+        .expect_err("bad reason");
+    assert!(
+        e.contains("expect.shutdown_reason") && e.contains("power_loss"),
+        "{e}"
+    );
+    parse(&format!(
+        "{base}kind = \"sensor_noise\"\nduration_s = 0.1\namplitude_um = 5.0\n"
+    ))
+    .expect("valid noise");
 }
 
 #[test]

@@ -622,5 +622,11 @@ pub async fn run_bridge<T: Transport>(
             break 'open;
         }
     }
+    // A gap still open at the end counts: heartbeats that stopped for good are the longest gap.
+    if let Some(from) = b.gap_from_s {
+        let open_ms = (b.now_s() - from) * 1e3;
+        let max = &mut b.report.heartbeat.max_gap_ms;
+        *max = Some(max.map_or(open_ms, |m: f64| m.max(open_ms)));
+    }
     b.report
 }

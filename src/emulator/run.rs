@@ -292,9 +292,19 @@ pub fn run(
                 .initial_speed_rpm
                 .unwrap_or(config.rotor.drop_speed_rpm);
             let bus = bus.clone();
+            // Below the solver, above everything else: feedback and heartbeats keep their
+            // timing when the machine is busy (refused without privileges, like the solver's).
+            let priority = config.rt.fifo_priority.map(|p| (p - 10).max(1));
             let h = thread::Builder::new()
                 .name("touchdown-can".into())
-                .spawn(move || bridge_thread(&bus, &protocol, &settings, &channels, speed_rpm))
+                .spawn(move || {
+                    apply_realtime(&RealtimeRequest {
+                        fifo_priority: priority,
+                        lock_memory: false,
+                        cpu: None,
+                    });
+                    bridge_thread(&bus, &protocol, &settings, &channels, speed_rpm)
+                })
                 .map_err(|cause| RunError::Os {
                     what: "starting the CAN bridge thread",
                     cause,

@@ -41,6 +41,9 @@ fn ctrl_state(s: SupervisorState) -> CtrlState {
     }
 }
 
+/// How long the controller listens for frames still in flight when it is stopped.
+const DRAIN_WAIT: Duration = Duration::from_millis(20);
+
 struct Endpoint<'a> {
     protocol: &'a Protocol,
     supervisor: Supervisor,
@@ -184,7 +187,15 @@ pub async fn run_controller<T: Transport>(
         let failure = loop {
             tokio::select! {
                 biased;
-                _ = &mut stop => break None,
+                _ = &mut stop => {
+                    // Take in what is already on the bus, so the counts of both ends agree.
+                    while let Ok(Ok(frame)) =
+                        tokio::time::timeout(DRAIN_WAIT, link.recv()).await
+                    {
+                        e.on_rx(&frame);
+                    }
+                    break None;
+                }
                 r = link.recv() => match r {
                     Ok(frame) => {
                         e.on_rx(&frame);
