@@ -134,7 +134,7 @@ fn closed_loop(fault: Fault) -> Verdict {
             emulator.command(Command::Shutdown(reason), &mut sink);
         }
     }
-    Verdict::evaluate(&scenario, &emulator.report())
+    Verdict::evaluate(&scenario, &emulator.report(), true)
 }
 
 #[test]

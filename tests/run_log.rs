@@ -60,6 +60,7 @@ fn state(k: u64) -> StateSample {
         spin_speed_rad_s: 2094.0 - 10.0 * t,
         spin_angle_rad: (2094.0 * t) % std::f64::consts::TAU,
         journal_xy_m: [[x(0, 0), x(0, 1)], [x(1, 0), x(1, 1)]],
+        sensor_xy_m: [[x(0, 0), x(0, 1)], [x(1, 0), x(1, 1)]],
         amb_xy_m: [
             [x(0, 0) * 0.9, x(0, 1) * 0.9],
             [x(1, 0) * 0.9, x(1, 1) * 0.9],

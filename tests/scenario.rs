@@ -74,7 +74,7 @@ const EXPECTING: &str = "name = \"a <drop> & 'whirl'\"\nduration_s = 1.0\n[expec
 #[test]
 fn the_verdict_holds_each_expectation_at_its_limit() {
     let scenario = parse(EXPECTING).expect("valid");
-    let v = Verdict::evaluate(&scenario, &report());
+    let v = Verdict::evaluate(&scenario, &report(), true);
     let by_name = |n: &str| v.checks.iter().find(|c| c.name == n).expect(n).pass;
     assert!(by_name("shutdown_within_ms"));
     assert!(by_name("drop_detected"));
@@ -86,7 +86,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     let mut late = report();
     late.shutdown_s = Some(0.2082 + 5.001e-3);
     late.backward_whirl = false;
-    let v = Verdict::evaluate(&scenario, &late);
+    let v = Verdict::evaluate(&scenario, &late, true);
     assert_eq!(
         v.checks
             .iter()
@@ -100,7 +100,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     none.shutdown_s = None;
     none.shutdown_reason = None;
     none.backward_whirl = false;
-    let v = Verdict::evaluate(&scenario, &none);
+    let v = Verdict::evaluate(&scenario, &none, true);
     let failed: Vec<_> = v
         .checks
         .iter()
@@ -112,7 +112,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     hot.backward_whirl = false;
     hot.max_contact_force_n = 40_000.5;
     hot.max_ball_temp_rise_c = 20.0;
-    let v = Verdict::evaluate(&scenario, &hot);
+    let v = Verdict::evaluate(&scenario, &hot, true);
     let failed: Vec<_> = v
         .checks
         .iter()
@@ -138,14 +138,14 @@ fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
     r.shutdown_reason = Some(ShutdownReason::Fault);
     r.controller_heartbeat_timeouts = 1;
     r.controller_heartbeat_max_gap_ms = Some(100.0);
-    let v = Verdict::evaluate(&scenario, &r);
+    let v = Verdict::evaluate(&scenario, &r, true);
     assert!(v.pass, "{v:#?}");
     // A shutdown before the trigger does not count as one after it.
     r.shutdown_s = Some(0.21);
     r.controller_heartbeat_max_gap_ms = Some(100.5);
     r.shutdown_reason = Some(ShutdownReason::PowerLoss);
     r.controller_heartbeat_timeouts = 0;
-    let v = Verdict::evaluate(&scenario, &r);
+    let v = Verdict::evaluate(&scenario, &r, true);
     let failed: Vec<_> = v
         .checks
         .iter()
@@ -166,6 +166,27 @@ fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
         "{}",
         v.checks[0].actual
     );
+}
+
+#[test]
+fn without_a_controller_its_expectations_are_skipped_not_failed() {
+    let scenario = parse(EXPECTING).expect("valid");
+    let mut r = report();
+    r.shutdown_s = None;
+    r.backward_whirl = false;
+    let v = Verdict::evaluate(&scenario, &r, false);
+    assert_eq!(v.skipped, ["shutdown_within_ms", "drop_detected"]);
+    let held: Vec<_> = v.checks.iter().map(|c| c.name).collect();
+    assert_eq!(
+        held,
+        [
+            "backward_whirl",
+            "max_contact_force_n",
+            "max_ball_temp_rise_c"
+        ]
+    );
+    assert!(v.pass);
+    assert!(v.junit_xml().contains("skipped=\"2\""));
 }
 
 #[test]
@@ -208,7 +229,7 @@ fn injected_faults_need_their_durations_and_amplitudes() {
 #[test]
 fn junit_xml_parses_and_counts_the_failures() {
     let scenario = parse(EXPECTING).expect("valid");
-    let xml = Verdict::evaluate(&scenario, &report()).junit_xml();
+    let xml = Verdict::evaluate(&scenario, &report(), true).junit_xml();
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("verdict.xml");
     std::fs::write(&path, &xml).expect("write");

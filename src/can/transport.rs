@@ -72,7 +72,35 @@ impl Transport for SocketCan {
                 format!("opening CAN interface {}: {e}", self.interface),
             )
         })?;
+        enlarge_receive_buffer(&socket);
         Ok(SocketCanLink { socket })
+    }
+}
+
+/// Receive buffer asked of the kernel: about 10,000 classic frames (a frame's buffer costs
+/// the kernel about 800 bytes), so a burst or a stalled reader loses nothing. The default
+/// (`net.core.rmem_default`, ~200 KiB) holds a quarter of a second of 1 kHz feedback.
+const RECEIVE_BUFFER_BYTES: libc::c_int = 8 << 20;
+
+/// Asks for [`RECEIVE_BUFFER_BYTES`]: past `net.core.rmem_max` with `SO_RCVBUFFORCE` (root),
+/// else up to that limit. Best effort: a refusal leaves the default.
+fn enlarge_receive_buffer(socket: &impl std::os::fd::AsRawFd) {
+    let fd = socket.as_raw_fd();
+    let size = RECEIVE_BUFFER_BYTES;
+    let set = |option| {
+        // SAFETY: `fd` is an open socket; the option value is a c_int of the given length.
+        unsafe {
+            libc::setsockopt(
+                fd,
+                libc::SOL_SOCKET,
+                option,
+                (&raw const size).cast(),
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            )
+        }
+    };
+    if set(libc::SO_RCVBUFFORCE) != 0 {
+        set(libc::SO_RCVBUF);
     }
 }
 

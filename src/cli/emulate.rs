@@ -38,6 +38,10 @@ pub struct EmulateArgs {
     /// Do not publish the state over shared memory.
     #[arg(long)]
     pub no_publish: bool,
+    /// Leave the solver in the default scheduler, unlocked and without spinning (for machines
+    /// where a SCHED_FIFO thread would starve the rest, such as a one-CPU VM).
+    #[arg(long)]
+    pub no_realtime: bool,
     /// One JSON object on stdout instead of the report.
     #[arg(long)]
     pub json: bool,
@@ -130,6 +134,11 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             option: "--rate-hz",
             reason: format!("{}: {}", e.key, e.reason),
         })?;
+    }
+    if args.no_realtime {
+        config.rt.fifo_priority = None;
+        config.rt.lock_memory = false;
+        config.rt.spin_wait_us = 0.0;
     }
     let mut scenario = Scenario::load_or_default(args.scenario.as_deref())?;
     if let Some(t) = args.duration_s {
@@ -324,6 +333,13 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
             if v.pass { "PASS" } else { "FAIL" },
             v.scenario
         );
+        if !v.skipped.is_empty() {
+            let _ = writeln!(
+                t,
+                "  skipped (no controller in this run): {}",
+                v.skipped.join(", ")
+            );
+        }
         for c in &v.checks {
             let _ = writeln!(
                 t,

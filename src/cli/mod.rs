@@ -2,6 +2,7 @@
 //!
 //! Exit codes: 0 success, 1 a run that failed, 2 bad input (arguments or configuration).
 
+mod can;
 mod drop;
 mod emulate;
 mod modal;
@@ -54,6 +55,18 @@ pub enum Command {
     ValidateReduced(validate::ValidateArgs),
     /// A running emulator's state, live, from another process over shared memory.
     Monitor(monitor::MonitorArgs),
+    /// The reference AMB supervisor on a SocketCAN interface: heartbeats, levitation and
+    /// amplifier commands, power-loss logic; `--fault` makes it misbehave on purpose.
+    #[command(name = "rig-controller")]
+    RigController(can::RigControllerArgs),
+    /// Malformed CAN traffic (unknown ids, wrong lengths, remote frames, out-of-range values)
+    /// in bursts, as a broken or hostile peer sends it.
+    #[command(name = "can-traffic")]
+    CanTraffic(can::CanTrafficArgs),
+    /// The CAN bridge's throughput on an interface: feedback out and controller frames in at a
+    /// given rate each way, lost frames counted.
+    #[command(name = "bench-can")]
+    BenchCan(can::BenchCanArgs),
 }
 
 /// Everything a command can fail with.
@@ -134,6 +147,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Study(args) => study::run(&args),
         Command::ValidateReduced(args) => validate::run(&args),
         Command::Monitor(args) => monitor::run(&args),
+        Command::RigController(args) => can::run_rig_controller(&args),
+        Command::CanTraffic(args) => can::run_can_traffic(&args),
+        Command::BenchCan(args) => can::run_bench_can(&args),
     }
 }
 

@@ -412,7 +412,11 @@ pub fn run(
         report.drop.controller_heartbeat_timeouts = b.heartbeat.timeouts;
     }
     if scenario.expect != Expectations::default() {
-        report.verdict = Some(Verdict::evaluate(scenario, &report.drop));
+        report.verdict = Some(Verdict::evaluate(
+            scenario,
+            &report.drop,
+            options.can.is_some(),
+        ));
     }
     let summary = serde_json::to_value(&report).unwrap_or(serde_json::Value::Null);
     let stats = logged.log.finish(&summary);

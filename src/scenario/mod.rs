@@ -321,13 +321,44 @@ pub struct Verdict {
     pub scenario: String,
     /// Every expectation, in a fixed order.
     pub checks: Vec<Check>,
+    /// Expectations of the controller not held because the run had none (no CAN bus).
+    pub skipped: Vec<&'static str>,
     /// All hold (true when there are none).
     pub pass: bool,
 }
 
+/// The expectations that are about the controller.
+const CONTROLLER_CHECKS: [&str; 5] = [
+    "shutdown_within_ms",
+    "shutdown_reason",
+    "drop_detected",
+    "max_heartbeat_gap_ms",
+    "heartbeat_timeouts",
+];
+
 impl Verdict {
-    /// Holds `report` to the scenario's expectations.
-    pub fn evaluate(scenario: &Scenario, report: &crate::emulator::DropReport) -> Self {
+    /// Holds `report` to the scenario's expectations; without a controller (`with_controller`
+    /// false: no CAN bus) those about the controller are skipped, not failed.
+    pub fn evaluate(
+        scenario: &Scenario,
+        report: &crate::emulator::DropReport,
+        with_controller: bool,
+    ) -> Self {
+        let mut v = Self::hold(scenario, report);
+        if !with_controller {
+            v.skipped = v
+                .checks
+                .iter()
+                .map(|c| c.name)
+                .filter(|n| CONTROLLER_CHECKS.contains(n))
+                .collect();
+            v.checks.retain(|c| !CONTROLLER_CHECKS.contains(&c.name));
+            v.pass = v.checks.iter().all(|c| c.pass);
+        }
+        v
+    }
+
+    fn hold(scenario: &Scenario, report: &crate::emulator::DropReport) -> Self {
         let e = &scenario.expect;
         let ms = |v: Option<f64>| v.map_or_else(|| "none".to_string(), |v| format!("{v:.3} ms"));
         let mut checks = Vec::new();
@@ -440,6 +471,7 @@ impl Verdict {
             scenario: scenario.name.clone(),
             pass: checks.iter().all(|c| c.pass),
             checks,
+            skipped: Vec::new(),
         }
     }
 
@@ -447,12 +479,12 @@ impl Verdict {
     /// with the expected and actual values for each that fails.
     pub fn junit_xml(&self) -> String {
         let failures = self.checks.iter().filter(|c| !c.pass).count();
+        let tests = self.checks.len() + self.skipped.len();
+        let skipped = self.skipped.len();
         let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
         x += &format!(
-            "<testsuites tests=\"{}\" failures=\"{failures}\">\n  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\">\n",
-            self.checks.len(),
+            "<testsuites tests=\"{tests}\" failures=\"{failures}\">\n  <testsuite name=\"{}\" tests=\"{tests}\" failures=\"{failures}\" skipped=\"{skipped}\">\n",
             xml_escape(&self.scenario),
-            self.checks.len()
         );
         for c in &self.checks {
             x += &format!(
@@ -469,6 +501,12 @@ impl Verdict {
                     xml_escape(&c.actual)
                 );
             }
+        }
+        for name in &self.skipped {
+            x += &format!(
+                "    <testcase classname=\"touchdown.scenario\" name=\"{}\"><skipped message=\"no controller in the run\"/></testcase>\n",
+                xml_escape(name)
+            );
         }
         x += "  </testsuite>\n</testsuites>\n";
         x

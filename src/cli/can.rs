@@ -1,0 +1,465 @@
+//! The CAN-side commands: `touchdown rig-controller` (the reference supervisor on an
+//! interface), `touchdown can-traffic` (malformed traffic, as a hostile or broken peer sends it)
+//! and `touchdown bench-can` (the bridge's throughput on an interface).
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use serde::Serialize;
+
+use super::emulate::{FaultArg, parse_fault};
+use super::{CliError, print_stdout};
+use crate::can::bridge::{BridgeChannels, BridgeReport, BridgeSettings, FrameCounters, run_bridge};
+use crate::can::transport::{Link, SocketCan, Transport};
+use crate::can::{CounterTracker, CtrlHeartbeat, CtrlState, Frame, Message, MessageKind, Protocol};
+use crate::log::run_log::{RunLog, RunMeta, spawn_logger};
+use crate::rig::controller::{Periods, Supervisor};
+use crate::rig::run::run_controller;
+use crate::rt::sample::{StateSample, flags};
+use crate::rt::signal::StopFlag;
+
+/// Arguments of `touchdown rig-controller`.
+#[derive(Debug, Args)]
+pub struct RigControllerArgs {
+    /// The SocketCAN interface the emulator is on.
+    #[arg(long, value_name = "IFACE")]
+    pub can: String,
+    /// Misbehave on purpose: no-shutdown, late-shutdown[:MS], stopped-heartbeat[:S].
+    #[arg(long, value_name = "FAULT", default_value = "none", value_parser = parse_fault)]
+    pub fault: FaultArg,
+    /// Speed setpoint while levitating.
+    #[arg(long, value_name = "RPM", default_value_t = 20_000.0)]
+    pub speed_rpm: f64,
+    /// Shut down for a fault after this long without feedback.
+    #[arg(long, value_name = "MS", default_value_t = 20.0)]
+    pub feedback_timeout_ms: f64,
+    /// Stop after this long (default: at SIGINT or SIGTERM).
+    #[arg(long, value_name = "T")]
+    pub duration_s: Option<f64>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::Failed(format!("starting the tokio runtime: {e}")))
+}
+
+fn protocol() -> Result<Protocol, CliError> {
+    Protocol::embedded().map_err(|e| CliError::Failed(e.to_string()))
+}
+
+/// Completes at a signal or after `duration_s`.
+async fn until_stopped(stop: &StopFlag, duration_s: Option<f64>) {
+    let started = Instant::now();
+    let limit = duration_s.map(Duration::from_secs_f64);
+    while !stop.is_set() && limit.is_none_or(|l| started.elapsed() < l) {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
+fn positive(option: &'static str, v: f64) -> Result<f64, CliError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(CliError::Usage {
+            option,
+            reason: format!("{v} is not a positive number"),
+        })
+    }
+}
+
+/// Runs `touchdown rig-controller`.
+pub fn run_rig_controller(args: &RigControllerArgs) -> Result<(), CliError> {
+    let timeout_s = positive("--feedback-timeout-ms", args.feedback_timeout_ms)? * 1e-3;
+    if let Some(d) = args.duration_s {
+        positive("--duration-s", d)?;
+    }
+    let protocol = protocol()?;
+    let stop = StopFlag::register()
+        .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
+    let periods = Periods {
+        feedback_timeout_s: timeout_s,
+        ..Periods::default()
+    };
+    let supervisor = Supervisor::new(args.speed_rpm, periods, args.fault.0);
+    let transport = SocketCan::new(&args.can);
+    let report = runtime()?.block_on(run_controller(
+        &transport,
+        &protocol,
+        supervisor,
+        until_stopped(&stop, args.duration_s),
+    ));
+    let text = if args.json {
+        serde_json::to_string(&report).unwrap_or_default() + "\n"
+    } else {
+        let f = &report.frames;
+        let mut t = format!(
+            "rig-controller on {}: state {:?}; {} frames received ({} bad, {} counter jumps), {} sent; link opened {} time(s), {} failure(s)\n",
+            report.bus,
+            report.state,
+            f.rx_frames,
+            f.bad.total(),
+            f.counter_jumps,
+            f.tx_frames,
+            report.link.opened,
+            report.link.failures
+        );
+        for (i, d) in report.drops.iter().enumerate() {
+            t += &format!(
+                "drop {}: {:?} at {:.4} s, shutdown {}, touchdown {}\n",
+                i + 1,
+                d.cause,
+                d.detected_s,
+                d.shutdown_s
+                    .map_or("none".into(), |s| format!("at {s:.4} s")),
+                d.touchdown_s
+                    .map_or("none".into(), |s| format!("at {s:.4} s"))
+            );
+        }
+        t
+    };
+    print_stdout(&text)
+}
+
+/// Arguments of `touchdown can-traffic`.
+#[derive(Debug, Args)]
+pub struct CanTrafficArgs {
+    /// The SocketCAN interface.
+    #[arg(long, value_name = "IFACE")]
+    pub can: String,
+    /// Frames to send.
+    #[arg(long, default_value_t = 10_000)]
+    pub frames: u64,
+    /// Seed of the generator (the same seed sends the same frames).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Frames per burst; a 1 ms pause follows each.
+    #[arg(long, default_value_t = 64)]
+    pub burst: u64,
+    /// Print the counts as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What `can-traffic` sent, by kind. None of it is a valid protocol frame, so it must change
+/// nothing but the receivers' bad-frame counters.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct TrafficCounts {
+    /// Standard ids that are no protocol message.
+    pub unknown_standard_id: u64,
+    /// Extended (29-bit) ids.
+    pub extended_id: u64,
+    /// Protocol ids with a length that is not the DBC's.
+    pub wrong_length: u64,
+    /// Protocol ids as remote frames.
+    pub remote: u64,
+    /// Protocol frames with an enum signal outside its DBC range.
+    pub out_of_range: u64,
+    /// Frames that failed to send (not on the bus).
+    pub send_errors: u64,
+}
+
+impl TrafficCounts {
+    fn sent(&self) -> u64 {
+        self.unknown_standard_id
+            + self.extended_id
+            + self.wrong_length
+            + self.remote
+            + self.out_of_range
+    }
+}
+
+/// splitmix64 (Steele, Lea & Flood 2014): a small seeded generator.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    fn below(&mut self, n: u64) -> u64 {
+        self.next() % n
+    }
+}
+
+/// One malformed frame and its kind.
+fn malformed(protocol: &Protocol, rng: &mut SplitMix, counts: &mut TrafficCounts) -> Frame {
+    let mut data = rng.next().to_le_bytes();
+    let ids: Vec<u16> = protocol.messages().iter().map(|m| m.id).collect();
+    let pick = ids[rng.below(ids.len() as u64) as usize];
+    match rng.below(5) {
+        0 => loop {
+            let id = rng.below(0x800) as u16;
+            if !ids.contains(&id) {
+                counts.unknown_standard_id += 1;
+                let len = rng.below(9) as usize;
+                break Frame::standard(id, &data[..len]);
+            }
+        },
+        1 => {
+            counts.extended_id += 1;
+            Frame {
+                id: (rng.below(1 << 29)) as u32,
+                extended: true,
+                len: rng.below(9) as u8,
+                data,
+                ..Frame::default()
+            }
+        }
+        2 => {
+            counts.wrong_length += 1;
+            let dlc = usize::from(
+                protocol
+                    .message(
+                        protocol
+                            .kind_of(u32::from(pick))
+                            .unwrap_or(MessageKind::CtrlCmd),
+                    )
+                    .dlc,
+            );
+            let len = (dlc + 1 + rng.below(8) as usize) % 9;
+            Frame::standard(pick, &data[..len])
+        }
+        3 => {
+            counts.remote += 1;
+            Frame {
+                id: u32::from(pick),
+                remote: true,
+                len: rng.below(9) as u8,
+                ..Frame::default()
+            }
+        }
+        _ => {
+            counts.out_of_range += 1;
+            // Enum signals with raw values past their tables: CTRL_SHUTDOWN.Reason (bits 4-7,
+            // 0..=3), CTRL_HEARTBEAT.State (bits 8-11, 0..=4), EMU_HEARTBEAT.State (bits 0-3,
+            // 0..=5).
+            let (id, byte, shift, min) = match rng.below(3) {
+                0 => (0x210u16, 0usize, 4u32, 4u64),
+                1 => (0x2F0, 1, 0, 5),
+                _ => (0x1F0, 0, 0, 6),
+            };
+            let raw = (min + rng.below(16 - min)) as u8;
+            data[byte] = (data[byte] & !(0xF << shift)) | (raw << shift);
+            Frame::standard(id, &data)
+        }
+    }
+}
+
+/// Runs `touchdown can-traffic`.
+pub fn run_can_traffic(args: &CanTrafficArgs) -> Result<(), CliError> {
+    let protocol = protocol()?;
+    let transport = SocketCan::new(&args.can);
+    let burst = args.burst.max(1);
+    let counts = runtime()?.block_on(async {
+        let link = transport
+            .open()
+            .map_err(|e| CliError::Failed(e.to_string()))?;
+        let mut rng = SplitMix(args.seed);
+        let mut counts = TrafficCounts::default();
+        for i in 0..args.frames {
+            let frame = malformed(&protocol, &mut rng, &mut counts);
+            if link.send(&frame).await.is_err() {
+                counts.send_errors += 1;
+            }
+            if (i + 1) % burst == 0 {
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            }
+        }
+        Ok::<_, CliError>(counts)
+    })?;
+    let text = if args.json {
+        serde_json::to_string(&counts).unwrap_or_default() + "\n"
+    } else {
+        format!(
+            "can-traffic on {}: {} malformed frames ({} unknown standard ids, {} extended ids, {} wrong lengths, {} remote, {} out of range), {} send errors\n",
+            args.can,
+            counts.sent(),
+            counts.unknown_standard_id,
+            counts.extended_id,
+            counts.wrong_length,
+            counts.remote,
+            counts.out_of_range,
+            counts.send_errors
+        )
+    };
+    print_stdout(&text)
+}
+
+/// Arguments of `touchdown bench-can`.
+#[derive(Debug, Args)]
+pub struct BenchCanArgs {
+    /// The SocketCAN interface.
+    #[arg(long, value_name = "IFACE")]
+    pub can: String,
+    /// Length of the measurement.
+    #[arg(long, value_name = "T", default_value_t = 5.0)]
+    pub seconds: f64,
+    /// Frames per second each way.
+    #[arg(long, default_value_t = 20_000.0)]
+    pub frames_per_s: f64,
+    /// The MCAP log of the bridge's frames.
+    #[arg(long, value_name = "FILE", default_value = "bench-can.mcap")]
+    pub out: PathBuf,
+}
+
+/// The figures of `bench-can`.
+#[derive(Debug, Clone, Serialize)]
+struct BenchFigures {
+    seconds: f64,
+    bridge_tx_frames_per_s: f64,
+    bridge_rx_frames_per_s: f64,
+    frames_lost_to_bridge: u64,
+    frames_lost_to_peer: u64,
+    bridge: BridgeReport,
+    peer: FrameCounters,
+    log_messages: u64,
+}
+
+/// Runs `touchdown bench-can`: the bridge on the interface, fed by a synthetic solver at the
+/// rate that makes `--frames-per-s` feedback frames, against a peer on a second socket that
+/// floods controller heartbeats at the same rate and counts the feedback.
+pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
+    let seconds = positive("--seconds", args.seconds)?;
+    let rate = positive("--frames-per-s", args.frames_per_s)?;
+    let protocol = protocol()?;
+    let meta = RunMeta {
+        config_toml: String::new(),
+        attachments: Vec::new(),
+        rate_hz: rate,
+        virtual_time: false,
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        can_bus: Some(args.can.clone()),
+    };
+    let log = RunLog::create(&args.out, &meta)?;
+    let (log_tx, log_rx) = crossbeam_channel::bounded(1 << 18);
+    let logger = spawn_logger(log_rx, log)?;
+    // Four feedback frames per sample (positions A and B, power, touchdown) plus the slow ones.
+    let samples_per_s = rate / 4.0;
+    let (feedback_tx, feedback_rx) = crossbeam_channel::bounded::<StateSample>(1 << 16);
+    let (commands_tx, _commands_rx) = crossbeam_channel::bounded(1 << 16);
+    let channels = BridgeChannels {
+        feedback: feedback_rx,
+        commands: commands_tx,
+        log: Some(log_tx),
+        overruns: Arc::new(AtomicU64::new(0)),
+    };
+    let solver = std::thread::spawn(move || {
+        let started = Instant::now();
+        let total = (samples_per_s * seconds).round() as u64;
+        let mut sample = StateSample {
+            flags: flags::POWERED
+                | flags::POWER_GOOD
+                | flags::AMPLIFIERS_ENABLED
+                | flags::LEVITATION_ENABLED,
+            spin_speed_rad_s: 2094.4,
+            bus_voltage_v: 320.0,
+            ..StateSample::default()
+        };
+        for k in 0..total {
+            let due = Duration::from_secs_f64(k as f64 / samples_per_s);
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+            sample.step = k + 1;
+            sample.sim_time_s = (k + 1) as f64 / samples_per_s;
+            let _ = feedback_tx.send(sample);
+        }
+    });
+    let transport = SocketCan::new(&args.can);
+    let settings = BridgeSettings {
+        heartbeat_timeout_s: seconds + 1.0,
+        ..BridgeSettings::default()
+    };
+    let peer_transport = SocketCan::new(&args.can);
+    let started = Instant::now();
+    let (bridge, peer) = runtime()?.block_on(async {
+        let (done_tx, mut done_rx) = tokio::sync::watch::channel(false);
+        let bridge = async {
+            let r = run_bridge(&transport, &protocol, &settings, &channels).await;
+            let _ = done_tx.send(true);
+            r
+        };
+        let peer = async {
+            let mut counters = FrameCounters::default();
+            let Ok(link) = peer_transport.open() else {
+                return counters;
+            };
+            let mut tracker = CounterTracker::new();
+            let period = Duration::from_secs_f64(1.0 / rate);
+            let t0 = tokio::time::Instant::now();
+            let mut sent = 0u64;
+            let total = (rate * seconds).round() as u64;
+            let mut tick = tokio::time::interval(Duration::from_millis(1));
+            loop {
+                tokio::select! {
+                    r = link.recv() => if let Ok(f) = r {
+                        let _ = counters.received(&protocol, &f, &mut tracker);
+                    },
+                    _ = tick.tick() => {
+                        let due = (t0.elapsed().as_secs_f64() / period.as_secs_f64()) as u64;
+                        while sent < due.min(total) {
+                            let m = Message::CtrlHeartbeat(CtrlHeartbeat {
+                                alive: sent as u8,
+                                state: CtrlState::Levitating,
+                            });
+                            let frame = m.encode(sent as u8, &protocol).frame;
+                            if link.send(&frame).await.is_ok() {
+                                counters.sent(MessageKind::CtrlHeartbeat);
+                            } else {
+                                counters.tx_errors += 1;
+                            }
+                            sent += 1;
+                        }
+                    },
+                    _ = done_rx.changed() => {
+                        while let Ok(Ok(f)) = tokio::time::timeout(Duration::from_millis(20), link.recv()).await {
+                            let _ = counters.received(&protocol, &f, &mut tracker);
+                        }
+                        break;
+                    }
+                }
+            }
+            counters
+        };
+        tokio::join!(bridge, peer)
+    });
+    let wall_s = started.elapsed().as_secs_f64();
+    let _ = solver.join();
+    drop(channels);
+    let logged = logger
+        .join()
+        .map_err(|_| CliError::Failed("the logger thread panicked".into()))?;
+    let stats = logged.log.finish(&serde_json::Value::Null)?;
+    let figures = BenchFigures {
+        seconds: wall_s,
+        bridge_tx_frames_per_s: bridge.frames.tx_frames as f64 / wall_s,
+        bridge_rx_frames_per_s: bridge.frames.rx_frames as f64 / wall_s,
+        frames_lost_to_bridge: peer.tx_frames.saturating_sub(bridge.frames.rx_frames)
+            + bridge.frames.frames_lost_by_counters,
+        frames_lost_to_peer: bridge.frames.tx_frames.saturating_sub(peer.rx_frames)
+            + peer.frames_lost_by_counters,
+        bridge,
+        peer,
+        log_messages: stats.messages,
+    };
+    print_stdout(&(serde_json::to_string(&figures).unwrap_or_default() + "\n"))?;
+    if figures.frames_lost_to_bridge + figures.frames_lost_to_peer > 0 {
+        return Err(CliError::Failed(format!(
+            "frames lost: {} to the bridge, {} to the peer",
+            figures.frames_lost_to_bridge, figures.frames_lost_to_peer
+        )));
+    }
+    Ok(())
+}

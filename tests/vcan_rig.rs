@@ -1,0 +1,294 @@
+//! The emulator and the reference controller as separate processes on real vcan: scenarios
+//! pass with the behaving controller and fail with each fault; malformed traffic from a third
+//! process changes no verdict and shows in the bad-frame counters exactly; an interface taken
+//! down and up again is reopened while the emulator keeps running; the bridge's throughput.
+//!
+//! Skipped (with a note) where `vcan0` does not exist; `scripts/test-vcan.sh` runs it in a QEMU
+//! guest with `TOUCHDOWN_REQUIRE_VCAN=1`. The guest runs under software emulation, so the
+//! emulator runs without SCHED_FIFO (`--no-realtime`), slower than real time; the scenarios'
+//! limits are in simulated time and hold. The CAN-silence scenario is left to the in-process
+//! test: its expectation is the controller's wall-clock feedback timeout, which the emulated
+//! guest's stalls would trip at any time.
+
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_touchdown");
+
+fn vcan_available(test: &str, iface: &str) -> bool {
+    if Path::new("/sys/class/net").join(iface).exists() {
+        return true;
+    }
+    assert!(
+        std::env::var_os("TOUCHDOWN_REQUIRE_VCAN").is_none_or(|v| v != "1"),
+        "{test}: {iface} is missing but TOUCHDOWN_REQUIRE_VCAN=1"
+    );
+    eprintln!("{test}: skipped: no {iface} (scripts/vcan-up.sh, or scripts/test-vcan.sh for a VM)");
+    false
+}
+
+fn scenario(name: &str) -> String {
+    format!("{}/configs/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn controller(iface: &str, fault: &str) -> Child {
+    Command::new(BIN)
+        .args(["rig-controller", "--can", iface, "--fault", fault, "--json"])
+        // The emulated guest stalls for tens of milliseconds at times.
+        .args(["--feedback-timeout-ms", "500"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start rig-controller")
+}
+
+fn stop(child: Child) -> Output {
+    // SIGTERM: the controller ends its run and prints its report.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+    child.wait_with_output().expect("controller output")
+}
+
+fn emulate(iface: &str, scenario: &str, out: &Path) -> (Option<i32>, Value, String) {
+    let o = Command::new(BIN)
+        .args(["emulate", "--can", iface, "--scenario", scenario])
+        .args(["--no-publish", "--no-realtime", "--json", "--out"])
+        .arg(out)
+        .output()
+        .expect("run emulate");
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    let report: Value = serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("emulate's JSON: {e}; stderr: {stderr}"));
+    (o.status.code(), report, stderr)
+}
+
+fn failed_checks(report: &Value) -> Vec<String> {
+    report["verdict"]["checks"]
+        .as_array()
+        .expect("checks")
+        .iter()
+        .filter(|c| c["pass"] == false)
+        .map(|c| c["name"].as_str().unwrap_or("?").to_string())
+        .collect()
+}
+
+fn u(v: &Value) -> u64 {
+    v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))
+}
+
+#[test]
+fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
+    if !vcan_available("scenarios", "vcan0") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("power-loss.toml", "none", &[]),
+        (
+            "power-loss.toml",
+            "no-shutdown",
+            &["shutdown_within_ms", "shutdown_reason", "drop_detected"],
+        ),
+        (
+            "power-loss.toml",
+            "late-shutdown:20",
+            &["shutdown_within_ms"],
+        ),
+        ("amplifier-trip.toml", "none", &[]),
+        ("heartbeat-loss.toml", "none", &[]),
+        ("sensor-noise.toml", "none", &[]),
+        ("spin-up.toml", "none", &[]),
+    ];
+    for (file, fault, expected) in cases {
+        let t = Instant::now();
+        let ctrl = controller("vcan0", fault);
+        let out = dir.path().join(format!("{file}-{fault}.mcap"));
+        let (code, report, stderr) = emulate("vcan0", &scenario(file), &out);
+        let ctrl = stop(ctrl);
+        let ctrl: Value = serde_json::from_slice(&ctrl.stdout).expect("controller JSON");
+        let failed = failed_checks(&report);
+        eprintln!(
+            "{file} --fault {fault}: exit {code:?}, failed {failed:?}, {:.1} s wall, real-time factor {:.2}",
+            t.elapsed().as_secs_f64(),
+            report["timing"]["real_time_factor"]
+        );
+        assert_eq!(failed, *expected, "{file} {fault}: {stderr}");
+        assert_eq!(code, Some(if expected.is_empty() { 0 } else { 1 }));
+        // Both ends count the same frames: vcan lost none.
+        let can = &report["can"]["frames"];
+        assert_eq!(
+            u(&can["tx_frames"]),
+            u(&ctrl["frames"]["rx_frames"]),
+            "{file}"
+        );
+        assert_eq!(
+            u(&ctrl["frames"]["tx_frames"]),
+            u(&can["rx_frames"]),
+            "{file}"
+        );
+        assert_eq!(u(&can["counter_jumps"]), 0, "{file}");
+        assert_eq!(u(&ctrl["frames"]["counter_jumps"]), 0, "{file}");
+        if expected.is_empty() {
+            assert!(!ctrl["drops"].as_array().expect("drops").is_empty());
+        }
+    }
+    // The stopped heartbeat, measured in simulated time, is caught whatever the guest's speed.
+    let ctrl = controller("vcan0", "stopped-heartbeat:0.0");
+    let (_, report, _) = emulate(
+        "vcan0",
+        &scenario("power-loss.toml"),
+        &dir.path().join("mute.mcap"),
+    );
+    stop(ctrl);
+    let failed = failed_checks(&report);
+    assert!(
+        failed.contains(&"max_heartbeat_gap_ms".to_string())
+            && failed
+                .iter()
+                .all(|f| f == "max_heartbeat_gap_ms" || f == "heartbeat_timeouts"),
+        "{failed:?}"
+    );
+}
+
+#[test]
+fn malformed_traffic_from_a_third_process_changes_no_verdict() {
+    if !vcan_available("malformed", "vcan0") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ctrl = controller("vcan0", "none");
+    let out = dir.path().join("noisy.mcap");
+    let mut emu = Command::new(BIN)
+        .args(["emulate", "--can", "vcan0", "--scenario"])
+        .arg(scenario("power-loss.toml"))
+        .args(["--no-publish", "--no-realtime", "--json", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("start emulate");
+    // Wait for the bridge's first frames, then send the noise while the emulator runs.
+    std::thread::sleep(Duration::from_secs(2));
+    let traffic = Command::new(BIN)
+        .args([
+            "can-traffic",
+            "--can",
+            "vcan0",
+            "--frames",
+            "5000",
+            "--seed",
+            "7",
+        ])
+        .args(["--burst", "8", "--json"])
+        .output()
+        .expect("can-traffic");
+    assert!(traffic.status.success());
+    let sent: Value = serde_json::from_slice(&traffic.stdout).expect("traffic JSON");
+    let mut stdout = String::new();
+    use std::io::Read as _;
+    emu.stdout
+        .take()
+        .expect("stdout")
+        .read_to_string(&mut stdout)
+        .expect("read");
+    let status = emu.wait().expect("emulate exits");
+    let ctrl: Value = serde_json::from_slice(&stop(ctrl).stdout).expect("controller JSON");
+    let report: Value = serde_json::from_str(&stdout).expect("emulate JSON");
+    eprintln!(
+        "malformed: sent {sent}; bridge bad {}",
+        report["can"]["frames"]["bad"]
+    );
+    assert!(status.success(), "{:?}", report["verdict"]);
+    assert_eq!(u(&sent["send_errors"]), 0);
+    for end in [&report["can"]["frames"], &ctrl["frames"]] {
+        let bad = &end["bad"];
+        assert_eq!(
+            u(&bad["unknown_id"]),
+            u(&sent["unknown_standard_id"]) + u(&sent["extended_id"])
+        );
+        assert_eq!(u(&bad["wrong_length"]), u(&sent["wrong_length"]));
+        assert_eq!(u(&bad["remote"]), u(&sent["remote"]));
+        assert_eq!(u(&bad["out_of_range"]), u(&sent["out_of_range"]));
+    }
+    assert_eq!(u(&report["can"]["frames"]["bad"]["wrong_direction"]), 0);
+}
+
+#[test]
+fn an_interface_taken_down_is_reopened_and_the_emulator_keeps_running() {
+    if !vcan_available("link", "vcan1") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let plain = dir.path().join("plain.toml");
+    std::fs::write(&plain, "name = \"no expectations\"\nduration_s = 1.5\n").expect("write");
+    let mut emu = Command::new(BIN)
+        .args(["emulate", "--can", "vcan1", "--scenario"])
+        .arg(&plain)
+        .args(["--no-publish", "--no-realtime", "--json", "--out"])
+        .arg(dir.path().join("link.mcap"))
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("start emulate");
+    let ip = |state: &str| {
+        let ok = Command::new("ip")
+            .args(["link", "set", "vcan1", state])
+            .status()
+            .expect("ip")
+            .success();
+        assert!(ok, "ip link set vcan1 {state}");
+    };
+    std::thread::sleep(Duration::from_secs(2));
+    ip("down");
+    std::thread::sleep(Duration::from_millis(500));
+    ip("up");
+    let mut stdout = String::new();
+    use std::io::Read as _;
+    emu.stdout
+        .take()
+        .expect("stdout")
+        .read_to_string(&mut stdout)
+        .expect("read");
+    assert!(emu.wait().expect("exit").success());
+    let report: Value = serde_json::from_str(&stdout).expect("emulate JSON");
+    let link = &report["can"]["link"];
+    eprintln!("link: {link}");
+    assert!(u(&link["failures"]) >= 1, "{link}");
+    assert!(u(&link["opened"]) >= 2, "{link}");
+    assert!((report["sim_time_s"].as_f64().expect("time") - 1.5).abs() < 1e-6);
+}
+
+#[test]
+fn the_bridge_carries_20000_frames_per_second_each_way() {
+    if !vcan_available("throughput", "vcan0") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let o = Command::new(BIN)
+        .args(["bench-can", "--can", "vcan0", "--seconds", "3"])
+        .args(["--frames-per-s", "22000", "--out"])
+        .arg(dir.path().join("bench.mcap"))
+        .output()
+        .expect("bench-can");
+    let figures: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "bench-can JSON: {e}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        )
+    });
+    eprintln!(
+        "throughput: bridge tx {:.0} frames/s, rx {:.0} frames/s, lost {} / {}, {} log messages",
+        figures["bridge_tx_frames_per_s"],
+        figures["bridge_rx_frames_per_s"],
+        figures["frames_lost_to_bridge"],
+        figures["frames_lost_to_peer"],
+        figures["log_messages"]
+    );
+    assert!(o.status.success(), "{figures}");
+    assert_eq!(u(&figures["frames_lost_to_bridge"]), 0);
+    assert_eq!(u(&figures["frames_lost_to_peer"]), 0);
+    assert!(figures["bridge_tx_frames_per_s"].as_f64().unwrap_or(0.0) >= 20_000.0);
+    assert!(figures["bridge_rx_frames_per_s"].as_f64().unwrap_or(0.0) >= 20_000.0);
+}
