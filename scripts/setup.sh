@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Installs what touchdown needs beyond a Rust toolchain, on Debian as root (or with sudo): the
-# font the PNG plots use, and a Python virtual environment (.venv) with the independent tools
+# font the PNG plots use, Slurm and MUNGE for the single-node cluster of the sweep tests
+# (scripts/slurm.sh), and a Python virtual environment (.venv) with the independent tools
 # the tests check against (the `mcap` reader, the `rainflow` counter, the `cantools` CAN codec). Idempotent: installs only what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need_apt=()
-for p in fonts-dejavu-core python3-venv; do
+for p in fonts-dejavu-core python3-venv slurmctld slurmd slurm-client munge; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'ok installed' || need_apt+=("$p")
 done
 # A python3 that is not Debian's (pyenv, /usr/local) brings its own venv module.
