@@ -8,6 +8,7 @@
 //! - [`emulator`] and [`scenario`]: the emulated machine as the solver thread steps it, and the
 //!   timelines of injected events it runs.
 //! - [`rig`]: the reference AMB supervisor the emulator is tested with.
+//! - [`sweep`]: design sweeps over parameter axes, local or as Slurm job arrays, merged.
 //! - [`log`], [`plot`] and [`cli`]: the edges: MCAP logs, PNG plots and the command line.
 
 #![deny(missing_docs)]
@@ -23,3 +24,4 @@ pub mod rig;
 pub mod rt;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;

@@ -9,6 +9,7 @@ mod monitor;
 mod plot;
 mod sfd;
 mod study;
+mod sweep;
 mod validate;
 
 use std::path::PathBuf;
@@ -54,6 +55,9 @@ pub enum Command {
     ValidateReduced(validate::ValidateArgs),
     /// A running emulator's state, live, from another process over shared memory.
     Monitor(monitor::MonitorArgs),
+    /// Design sweeps over parameter axes: on this machine (resumable) or as Slurm job arrays,
+    /// merged into one table with plots.
+    Sweep(sweep::SweepArgs),
 }
 
 /// Everything a command can fail with.
@@ -91,6 +95,9 @@ pub enum CliError {
     /// The shared-memory transport failed, or nothing arrived on it.
     #[error(transparent)]
     Shm(#[from] crate::rt::shm::ShmError),
+    /// A sweep's plan, directory or run failed.
+    #[error(transparent)]
+    Sweep(Box<crate::sweep::SweepError>),
     /// Writing output failed.
     #[error("cannot write {path}: {cause}")]
     Write {
@@ -101,12 +108,19 @@ pub enum CliError {
     },
 }
 
+impl From<crate::sweep::SweepError> for CliError {
+    fn from(e: crate::sweep::SweepError) -> Self {
+        CliError::Sweep(Box::new(e))
+    }
+}
+
 impl CliError {
     /// 2 for bad input, 1 for a failed run.
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Config(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
+            CliError::Sweep(e) if e.is_bad_input() => 2,
             CliError::Shm(
                 crate::rt::shm::ShmError::InvalidInstance { .. }
                 | crate::rt::shm::ShmError::InvalidPrefix { .. },
@@ -118,6 +132,7 @@ impl CliError {
             | CliError::Plot(_)
             | CliError::Failed(_)
             | CliError::Shm(_)
+            | CliError::Sweep(_)
             | CliError::Write { .. } => 1,
         }
     }
@@ -134,6 +149,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Study(args) => study::run(&args),
         Command::ValidateReduced(args) => validate::run(&args),
         Command::Monitor(args) => monitor::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
     }
 }
 

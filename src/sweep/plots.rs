@@ -1,0 +1,156 @@
+//! Plots of a sweep: each output against each swept parameter, one series per combination of
+//! the other list and range axes (when there are at most [`MAX_SERIES`]), joined by lines
+//! unless the sweep has random axes. Boolean and text parameters are drawn at their position in
+//! the axis's list.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use super::SweepError;
+use super::merge::Collected;
+use super::plan::AxisKind;
+use super::result::Manifest;
+use crate::plot::{Chart, Mark, Series};
+
+/// Most series in one plot; beyond, the points are drawn as one unlabelled series.
+pub const MAX_SERIES: usize = 6;
+
+/// The outputs plotted: summary key, axis label, and whether it is drawn as log10.
+const OUTPUTS: [(&str, &str, bool); 5] = [
+    ("max_penetration_um", "max penetration (um)", false),
+    ("max_contact_force_n", "max contact force (N)", false),
+    (
+        "max_ball_temp_rise_c",
+        "max ball temperature rise (C)",
+        false,
+    ),
+    ("whirl_ratio", "whirl ratio (negative: backward)", false),
+    ("drops_to_failure", "log10 drops to failure", true),
+];
+
+fn file_part(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+fn short(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// Draws every plot into `dir/plots`; returns the files written (none without complete cases).
+pub fn draw(
+    dir: &Path,
+    manifest: &Manifest,
+    collected: &Collected,
+) -> Result<Vec<PathBuf>, SweepError> {
+    let mut written = Vec::new();
+    if collected.complete.is_empty() {
+        return Ok(written);
+    }
+    let out = dir.join("plots");
+    super::result::create_dir(&out)?;
+    let random = manifest.axes.iter().any(|a| a.kind == AxisKind::Random);
+    for (a, axis) in manifest.axes.iter().enumerate() {
+        let numeric = axis.kind == AxisKind::Random || axis.values.iter().all(Value::is_number);
+        let x_of = |v: &Value| -> Option<f64> {
+            if numeric {
+                v.as_f64()
+            } else {
+                axis.values.iter().position(|w| w == v).map(|k| k as f64)
+            }
+        };
+        let x_label = if numeric {
+            axis.path.clone()
+        } else {
+            let legend: Vec<String> = axis
+                .values
+                .iter()
+                .enumerate()
+                .map(|(k, v)| format!("{k} = {}", short(v)))
+                .collect();
+            format!("{} ({})", axis.path, legend.join(", "))
+        };
+        // The other grid axes: their values name a series.
+        let others: Vec<usize> = (0..manifest.axes.len())
+            .filter(|&b| b != a && manifest.axes[b].kind != AxisKind::Random)
+            .collect();
+        for (key, label, log) in OUTPUTS {
+            let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+            for (index, summary) in &collected.complete {
+                let Some(case) = manifest.cases.get(*index) else {
+                    continue;
+                };
+                let Some(x) = case.parameters.get(a).and_then(|(_, v)| x_of(v)) else {
+                    continue;
+                };
+                let Some(mut y) = summary.get(key).and_then(Value::as_f64) else {
+                    continue;
+                };
+                if log {
+                    y = y.log10();
+                }
+                if !(x.is_finite() && y.is_finite()) {
+                    continue;
+                }
+                let name = others
+                    .iter()
+                    .filter_map(|&b| case.parameters.get(b))
+                    .map(|(p, v)| format!("{p} = {}", short(v)))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                match groups.iter_mut().find(|g| g.0 == name) {
+                    Some(g) => g.1.push((x, y)),
+                    None => groups.push((name, vec![(x, y)])),
+                }
+            }
+            if groups.is_empty() {
+                continue;
+            }
+            if groups.len() > MAX_SERIES {
+                let all = groups.into_iter().flat_map(|g| g.1).collect();
+                groups = vec![(String::new(), all)];
+            }
+            let mut series = Vec::new();
+            for (k, (name, mut points)) in groups.into_iter().enumerate() {
+                points.sort_by(|p, q| p.0.total_cmp(&q.0));
+                if !random {
+                    series.push(Series {
+                        label: name.clone(),
+                        points: points.clone(),
+                        mark: Mark::Line,
+                        color: k,
+                    });
+                }
+                series.push(Series {
+                    label: if random { name } else { String::new() },
+                    points,
+                    mark: Mark::Dots,
+                    color: k,
+                });
+            }
+            let chart = Chart {
+                title: format!("{}: {label} against {}", manifest.sweep, axis.path),
+                x_label: x_label.clone(),
+                y_label: label.to_string(),
+                series,
+                x_range: None,
+                y_range: None,
+            };
+            let path = out.join(format!("{key}-vs-{}.png", file_part(&axis.path)));
+            chart.draw_png(&path, 1000, 620)?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
