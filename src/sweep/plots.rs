@@ -48,6 +48,34 @@ fn short(v: &Value) -> String {
     }
 }
 
+/// A y range with room above the data for the legend (upper left), one line per labelled
+/// series; none (fitted) without a legend.
+fn headroom_for_legend(series: &[Series]) -> Option<(f64, f64)> {
+    let labelled = series.iter().filter(|s| !s.label.is_empty()).count();
+    if labelled == 0 {
+        return None;
+    }
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|y| y.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), y| {
+            (lo.min(y), hi.max(y))
+        });
+    if lo > hi {
+        return None;
+    }
+    let span = if hi > lo {
+        hi - lo
+    } else {
+        lo.abs().max(1.0) * 0.1
+    };
+    Some((
+        lo - 0.04 * span,
+        hi + span * (0.06 + 0.08 * labelled as f64),
+    ))
+}
+
 /// Draws every plot into `dir/plots`; returns the files written (none without complete cases).
 pub fn draw(
     dir: &Path,
@@ -139,13 +167,14 @@ pub fn draw(
                     color: k,
                 });
             }
+            let y_range = headroom_for_legend(&series);
             let chart = Chart {
                 title: format!("{}: {label} against {}", manifest.sweep, axis.path),
                 x_label: x_label.clone(),
                 y_label: label.to_string(),
                 series,
                 x_range: None,
-                y_range: None,
+                y_range,
             };
             let path = out.join(format!("{key}-vs-{}.png", file_part(&axis.path)));
             chart.draw_png(&path, 1000, 620)?;
