@@ -334,6 +334,69 @@ cpus_per_task = 1
     }
 }
 
+/// A case whose drop fails (a time step far too long for the contacts) is recorded as failed
+/// with its error, listed (exit 1), left out of the merge, and run again by the next `run`; a
+/// kept MCAP log is part of a complete case.
+#[test]
+fn failed_cases_are_recorded_listed_and_rerun() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = plan(
+        dir.path(),
+        "steps",
+        r#"
+base = "paper"
+keep_mcap = true
+[set]
+"drop.duration_s" = 0.005
+"drop.output_interval_s" = 1e-4
+[[axes]]
+path = "drop.time_step_s"
+values = [1e-6, 1e-4]
+"#,
+    );
+    let out_dir = dir.path().join("out");
+    let out = run(&["sweep", "run", s(&p), "--out", s(&out_dir)]);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("1 failed and 0 missing of 2 cases")
+            && out
+                .stderr
+                .contains("case 1: failed: the state became non-finite"),
+        "{}",
+        out.stderr
+    );
+    let record: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("cases/case-000001.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(record["outcome"], "failed");
+    assert!(record["summary"].is_null());
+    let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "the header and case 0: {csv}");
+    let mcap = out_dir.join("mcap/case-000000.mcap");
+    assert!(std::fs::metadata(&mcap).unwrap().len() > 1000);
+    assert!(!out_dir.join("mcap/case-000001.mcap").exists());
+
+    // Without its log, case 0 is not complete either.
+    std::fs::remove_file(&mcap).unwrap();
+    let out = run(&["sweep", "collect", s(&out_dir)]);
+    assert_eq!(out.code, 1);
+    assert!(
+        out.stderr
+            .contains("case 0: missing: its MCAP log is missing"),
+        "{}",
+        out.stderr
+    );
+    let out = run(&["sweep", "run", s(&p), "--out", s(&out_dir)]);
+    assert_eq!(out.code, 1);
+    assert!(
+        out.stderr.contains("0 complete already, 2 to run"),
+        "{}",
+        out.stderr
+    );
+    assert!(mcap.is_file());
+}
+
 fn complete_cases(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir.join("cases"))
         .map(|r| {

@@ -4,7 +4,6 @@
 use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -196,7 +195,6 @@ fn run_local(args: &RunArgs) -> Result<(), CliError> {
     });
     let simulated_us = AtomicU64::new(0);
     let finished = AtomicUsize::new(0);
-    let failures = Mutex::new(Vec::new());
     let results = in_parallel(&pending, jobs, |case| {
         let mut last_us = 0u64;
         let record = run_case(&sweep, case, &dir, "sweep run", |t| {
@@ -212,18 +210,15 @@ fn run_local(args: &RunArgs) -> Result<(), CliError> {
         let case_us = (duration_s * 1e6) as u64;
         simulated_us.fetch_add(case_us.saturating_sub(last_us), Ordering::Relaxed);
         let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
-        let verdict = match record.outcome {
-            Outcome::Complete => "done".to_string(),
-            Outcome::Failed => {
-                let e = record.error.clone().unwrap_or_default();
-                if let Ok(mut f) = failures.lock() {
-                    f.push((case.index, e.clone()));
-                }
-                format!("FAILED: {e}")
-            }
+        let (verdict, reason) = match record.outcome {
+            Outcome::Complete => ("done in", String::new()),
+            Outcome::Failed => (
+                "FAILED after",
+                format!(": {}", record.error.as_deref().unwrap_or("")),
+            ),
         };
         let line = format!(
-            "case {} ({}) {verdict} in {:.1} s [{n}/{}]",
+            "case {} ({}) {verdict} {:.1} s [{n}/{}]{reason}",
             case.index,
             case.parameters_text(),
             record.provenance.wall_time_s,
