@@ -160,14 +160,6 @@ pub enum SweepError {
         /// What is wrong.
         reason: String,
     },
-    /// A case's drop failed.
-    #[error("case {index}: {reason}")]
-    Case {
-        /// The case index.
-        index: usize,
-        /// What failed.
-        reason: String,
-    },
     /// Slurm (sbatch, squeue) failed.
     #[error("slurm: {0}")]
     Slurm(String),
