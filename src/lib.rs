@@ -20,6 +20,7 @@ pub mod emulator;
 pub mod log;
 pub mod model;
 pub mod plot;
+pub mod replay;
 pub mod rig;
 pub mod rt;
 pub mod scenario;

@@ -31,7 +31,8 @@ fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
         virtual_time: false,
         log_path: log.to_path_buf(),
         meta: RunMeta {
-            config_toml: String::new(),
+            config_toml: toml::to_string(&config).expect("config TOML"),
+            scenario_toml: toml::to_string(&scenario).expect("scenario TOML"),
             attachments: Vec::new(),
             rate_hz: config.rt.rate_hz,
             virtual_time: false,

@@ -39,6 +39,7 @@ fn paper_toml() -> String {
 fn meta(command_line: &str) -> RunMeta {
     RunMeta {
         config_toml: paper_toml(),
+        scenario_toml: String::new(),
         attachments: vec![
             ("paper.toml".into(), paper_toml().into_bytes()),
             ("touchdown.dbc".into(), b"VERSION \"\"\n".to_vec()),

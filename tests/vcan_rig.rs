@@ -30,6 +30,30 @@ fn vcan_available(test: &str, iface: &str) -> bool {
     false
 }
 
+/// Waits until the emulator `pid` runs its CAN bridge (its model is built: seconds in the
+/// emulated guest), then a moment more for the link to open.
+fn wait_for_bridge(pid: u32) {
+    let started = Instant::now();
+    let tasks = format!("/proc/{pid}/task");
+    loop {
+        let running = std::fs::read_dir(&tasks).is_ok_and(|d| {
+            d.flatten().any(|t| {
+                std::fs::read_to_string(t.path().join("comm"))
+                    .is_ok_and(|c| c.trim() == "touchdown-can")
+            })
+        });
+        if running {
+            std::thread::sleep(Duration::from_millis(500));
+            return;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no bridge thread in {pid}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
 fn scenario(name: &str) -> String {
     format!("{}/configs/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -170,8 +194,8 @@ fn malformed_traffic_from_a_third_process_changes_no_verdict() {
         .stdout(Stdio::piped())
         .spawn()
         .expect("start emulate");
-    // Wait for the bridge's first frames, then send the noise while the emulator runs.
-    std::thread::sleep(Duration::from_secs(2));
+    // Send the noise while the emulator runs.
+    wait_for_bridge(emu.id());
     let traffic = Command::new(BIN)
         .args([
             "can-traffic",
@@ -240,7 +264,7 @@ fn an_interface_taken_down_is_reopened_and_the_emulator_keeps_running() {
             .success();
         assert!(ok, "ip link set vcan1 {state}");
     };
-    std::thread::sleep(Duration::from_secs(2));
+    wait_for_bridge(emu.id());
     ip("down");
     std::thread::sleep(Duration::from_millis(500));
     ip("up");

@@ -591,21 +591,28 @@ pub async fn run_bridge<T: Transport>(
         b.report.link.opened += 1;
         b.report.link.up_at_end = true;
         b.event(EventKind::CanLinkUp, None);
-        backoff = settings.backoff_initial;
+        // The backoff starts over once the link has carried a frame: an interface that is
+        // down still opens, then fails at once, and must not be retried in a tight loop.
+        let mut carried = false;
         let mut tick = tokio::time::interval(POLL_PERIOD);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let failure = loop {
             tokio::select! {
                 biased;
                 r = link.recv() => match r {
-                    Ok(frame) => b.on_rx(&frame),
+                    Ok(frame) => {
+                        carried = true;
+                        b.on_rx(&frame);
+                    }
                     Err(e) => break Some(e),
                 },
                 _ = tick.tick() => {
                     let running = b.take_feedback(true);
+                    let sent = b.report.frames.tx_frames;
                     if let Err(e) = b.flush(&link).await {
                         break Some(e);
                     }
+                    carried |= b.report.frames.tx_frames > sent;
                     if !running {
                         break None;
                     }
@@ -618,6 +625,11 @@ pub async fn run_bridge<T: Transport>(
         b.report.link.up_at_end = false;
         b.link_failed(&e);
         drop(link);
+        backoff = if carried {
+            settings.backoff_initial
+        } else {
+            (backoff * 2).min(settings.backoff_max)
+        };
         if !b.wait_down(backoff).await {
             break 'open;
         }

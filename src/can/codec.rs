@@ -150,6 +150,23 @@ macro_rules! dbc_enum {
                 serializer.serialize_str(self.dbc_name())
             }
         }
+
+        /// From its DBC name.
+        impl<'de> serde::Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+                let name = String::deserialize(deserializer)?;
+                Self::DBC_NAMES
+                    .iter()
+                    .position(|n| *n == name)
+                    .and_then(|raw| Self::from_raw(raw as i64))
+                    .ok_or_else(|| {
+                        serde::de::Error::custom(format!(
+                            "{name:?} is not one of {:?}",
+                            Self::DBC_NAMES
+                        ))
+                    })
+            }
+        }
     };
 }
 

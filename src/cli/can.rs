@@ -327,6 +327,84 @@ struct BenchFigures {
     log_messages: u64,
 }
 
+/// How long `bench-can` gives its two sockets to open before traffic starts.
+const OPEN_WAIT: Duration = Duration::from_millis(500);
+
+/// What the peer of `bench-can` saw.
+struct PeerFigures {
+    counters: FrameCounters,
+    /// From its first frame received to its last.
+    rx_window_s: f64,
+    /// From its first frame sent to its last.
+    tx_window_s: f64,
+}
+
+/// The peer of `bench-can`, on its own thread: floods `CTRL_HEARTBEAT` at `rate` for
+/// `seconds` and counts what the bridge sends, until `done` (then a last 50 ms).
+fn peer_flood(
+    iface: &str,
+    protocol: &Protocol,
+    rate: f64,
+    seconds: f64,
+    done: &std::sync::atomic::AtomicBool,
+) -> Result<PeerFigures, CliError> {
+    runtime()?.block_on(async {
+        let link = SocketCan::new(iface)
+            .open()
+            .map_err(|e| CliError::Failed(e.to_string()))?;
+        let mut counters = FrameCounters::default();
+        let mut tracker = CounterTracker::new();
+        let total = (rate * seconds).round() as u64;
+        tokio::time::sleep(OPEN_WAIT).await;
+        let t0 = Instant::now();
+        let (mut first_rx, mut last_rx) = (None, t0);
+        let mut last_tx = t0;
+        let mut sent = 0u64;
+        let mut tick = tokio::time::interval(Duration::from_millis(1));
+        let mut drain_until: Option<Instant> = None;
+        loop {
+            tokio::select! {
+                r = link.recv() => if let Ok(f) = r {
+                    let now = Instant::now();
+                    first_rx.get_or_insert(now);
+                    last_rx = now;
+                    let _ = counters.received(protocol, &f, &mut tracker);
+                },
+                _ = tick.tick() => {
+                    let due = ((t0.elapsed().as_secs_f64() * rate) as u64).min(total);
+                    while sent < due {
+                        let m = Message::CtrlHeartbeat(CtrlHeartbeat {
+                            alive: sent as u8,
+                            state: CtrlState::Levitating,
+                        });
+                        let frame = m.encode(sent as u8, protocol).frame;
+                        if link.send(&frame).await.is_ok() {
+                            counters.sent(MessageKind::CtrlHeartbeat);
+                        } else {
+                            counters.tx_errors += 1;
+                        }
+                        sent += 1;
+                        last_tx = Instant::now();
+                    }
+                    match drain_until {
+                        Some(t) if Instant::now() >= t => break,
+                        None if done.load(std::sync::atomic::Ordering::Relaxed) => {
+                            drain_until = Some(Instant::now() + Duration::from_millis(50));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        let rx_window_s = first_rx.map_or(0.0, |f| (last_rx - f).as_secs_f64());
+        Ok(PeerFigures {
+            counters,
+            rx_window_s: rx_window_s.max(1e-9),
+            tx_window_s: (last_tx - t0).as_secs_f64().max(1e-9),
+        })
+    })
+}
+
 /// Runs `touchdown bench-can`: the bridge on the interface, fed by a synthetic solver at the
 /// rate that makes `--frames-per-s` feedback frames, against a peer on a second socket that
 /// floods controller heartbeats at the same rate and counts the feedback.
@@ -336,6 +414,7 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     let protocol = protocol()?;
     let meta = RunMeta {
         config_toml: String::new(),
+        scenario_toml: String::new(),
         attachments: Vec::new(),
         rate_hz: rate,
         virtual_time: false,
@@ -356,6 +435,9 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
         overruns: Arc::new(AtomicU64::new(0)),
     };
     let solver = std::thread::spawn(move || {
+        // Both sockets open first (frames sent to a socket not yet open are not lost, just
+        // never heard, which would count as lost here).
+        std::thread::sleep(OPEN_WAIT);
         let started = Instant::now();
         let total = (samples_per_s * seconds).round() as u64;
         let mut sample = StateSample {
@@ -382,59 +464,19 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
         heartbeat_timeout_s: seconds + 1.0,
         ..BridgeSettings::default()
     };
-    let peer_transport = SocketCan::new(&args.can);
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let peer = {
+        let done = Arc::clone(&done);
+        let iface = args.can.clone();
+        let protocol = protocol.clone();
+        std::thread::spawn(move || peer_flood(&iface, &protocol, rate, seconds, &done))
+    };
     let started = Instant::now();
-    let (bridge, peer) = runtime()?.block_on(async {
-        let (done_tx, mut done_rx) = tokio::sync::watch::channel(false);
-        let bridge = async {
-            let r = run_bridge(&transport, &protocol, &settings, &channels).await;
-            let _ = done_tx.send(true);
-            r
-        };
-        let peer = async {
-            let mut counters = FrameCounters::default();
-            let Ok(link) = peer_transport.open() else {
-                return counters;
-            };
-            let mut tracker = CounterTracker::new();
-            let period = Duration::from_secs_f64(1.0 / rate);
-            let t0 = tokio::time::Instant::now();
-            let mut sent = 0u64;
-            let total = (rate * seconds).round() as u64;
-            let mut tick = tokio::time::interval(Duration::from_millis(1));
-            loop {
-                tokio::select! {
-                    r = link.recv() => if let Ok(f) = r {
-                        let _ = counters.received(&protocol, &f, &mut tracker);
-                    },
-                    _ = tick.tick() => {
-                        let due = (t0.elapsed().as_secs_f64() / period.as_secs_f64()) as u64;
-                        while sent < due.min(total) {
-                            let m = Message::CtrlHeartbeat(CtrlHeartbeat {
-                                alive: sent as u8,
-                                state: CtrlState::Levitating,
-                            });
-                            let frame = m.encode(sent as u8, &protocol).frame;
-                            if link.send(&frame).await.is_ok() {
-                                counters.sent(MessageKind::CtrlHeartbeat);
-                            } else {
-                                counters.tx_errors += 1;
-                            }
-                            sent += 1;
-                        }
-                    },
-                    _ = done_rx.changed() => {
-                        while let Ok(Ok(f)) = tokio::time::timeout(Duration::from_millis(20), link.recv()).await {
-                            let _ = counters.received(&protocol, &f, &mut tracker);
-                        }
-                        break;
-                    }
-                }
-            }
-            counters
-        };
-        tokio::join!(bridge, peer)
-    });
+    let bridge = runtime()?.block_on(run_bridge(&transport, &protocol, &settings, &channels));
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let peer = peer
+        .join()
+        .map_err(|_| CliError::Failed("the peer thread panicked".into()))??;
     let wall_s = started.elapsed().as_secs_f64();
     let _ = solver.join();
     drop(channels);
@@ -444,14 +486,20 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     let stats = logged.log.finish(&serde_json::Value::Null)?;
     let figures = BenchFigures {
         seconds: wall_s,
-        bridge_tx_frames_per_s: bridge.frames.tx_frames as f64 / wall_s,
-        bridge_rx_frames_per_s: bridge.frames.rx_frames as f64 / wall_s,
-        frames_lost_to_bridge: peer.tx_frames.saturating_sub(bridge.frames.rx_frames)
+        bridge_tx_frames_per_s: peer.counters.rx_frames as f64 / peer.rx_window_s,
+        bridge_rx_frames_per_s: peer.counters.tx_frames as f64 / peer.tx_window_s,
+        frames_lost_to_bridge: peer
+            .counters
+            .tx_frames
+            .saturating_sub(bridge.frames.rx_frames)
             + bridge.frames.frames_lost_by_counters,
-        frames_lost_to_peer: bridge.frames.tx_frames.saturating_sub(peer.rx_frames)
-            + peer.frames_lost_by_counters,
+        frames_lost_to_peer: bridge
+            .frames
+            .tx_frames
+            .saturating_sub(peer.counters.rx_frames)
+            + peer.counters.frames_lost_by_counters,
         bridge,
-        peer,
+        peer: peer.counters,
         log_messages: stats.messages,
     };
     print_stdout(&(serde_json::to_string(&figures).unwrap_or_default() + "\n"))?;

@@ -187,14 +187,14 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             reason: "only the in-process reference controller takes a fault".into(),
         });
     }
-    let resolved = toml::to_string(&config).unwrap_or_default()
-        + "\n# scenario\n"
-        + &toml::to_string(&scenario).unwrap_or_default();
+    let resolved = toml::to_string(&config).unwrap_or_default();
+    let scenario_toml = toml::to_string(&scenario).unwrap_or_default();
     let options = RunOptions {
         virtual_time: args.virtual_time,
         log_path: args.out.clone(),
         meta: RunMeta {
             config_toml: resolved,
+            scenario_toml,
             attachments,
             rate_hz: config.rt.rate_hz,
             virtual_time: args.virtual_time,

@@ -15,7 +15,9 @@ use crate::sim::drop::{BearingSample, DropEvent, DropSample, WhirlTracker};
 use crate::sim::reduced::{BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel, State};
 
 /// A command from the controller side (the CAN bridge, a test), applied at the next step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Logged as applied (`/ctrl/commands`), so a replay can apply it at the same step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(tag = "kind", content = "value", rename_all = "snake_case")]
 pub enum Command {
     /// Enable or disable the levitation loop.
     Levitation(bool),

@@ -29,7 +29,7 @@ use crate::rig::controller::{Fault, Periods, Supervisor};
 use crate::rig::run::{ControllerReport, run_controller};
 use crate::rt::clock::{Clock, MonotonicClock, VirtualClock};
 use crate::rt::fixed_step::{FixedStepLoop, LoopError, StepInfo, StepOutcome};
-use crate::rt::sample::{Event, LogRecord, StateSample, StepTiming, ThermalSample};
+use crate::rt::sample::{CommandRecord, Event, LogRecord, StateSample, StepTiming, ThermalSample};
 use crate::rt::shm::{ShmError, StatePublisher};
 use crate::rt::signal::StopFlag;
 use crate::rt::thread::{RealtimeRequest, apply as apply_realtime};
@@ -483,6 +483,12 @@ fn solve<C: Clock>(
     let result = lp.run(clock, steps, |_, info: &StepInfo| {
         let work = Instant::now();
         while let Ok(c) = commands.try_recv() {
+            let s = emulator.sample();
+            outbox.send(LogRecord::Command(CommandRecord {
+                step: s.step,
+                sim_time_s: s.sim_time_s,
+                command: c,
+            }));
             emulator.command(c, &mut outbox);
         }
         if let Err(e) = emulator.step(&mut outbox) {

@@ -44,6 +44,9 @@ pub const TOPIC_CAN_RX: &str = "/can/rx";
 /// Topic of the CAN frames the bridge sent.
 pub const TOPIC_CAN_TX: &str = "/can/tx";
 
+/// Topic of the controller commands the solver applied.
+pub const TOPIC_COMMANDS: &str = "/ctrl/commands";
+
 /// Name of the logger thread.
 pub const LOGGER_THREAD_NAME: &str = "touchdown-logger";
 
@@ -55,8 +58,10 @@ const SCHEMA_TIMING: &str = r#"{"type":"object","title":"touchdown.StepTiming","
 const SCHEMA_EVENT: &str = r#"{"type":"object","title":"touchdown.Event","properties":{"time_s":{"type":"number"},"kind":{"type":"string"},"bearing":{"type":"integer"},"value":{"type":"number"}}}"#;
 const SCHEMA_CAN: &str = r#"{"type":"object","title":"touchdown.CanFrame","properties":{"time_s":{"type":"number","description":"simulated time of the latest state at the bridge"},"wall_time_ns":{"type":"integer","description":"wall clock at the bridge, ns since the Unix epoch"},"id":{"type":"integer"},"extended":{"type":"boolean"},"remote":{"type":"boolean"},"len":{"type":"integer"},"data":{"type":"string","description":"data bytes, hex"}}}"#;
 
+const SCHEMA_COMMAND: &str = r#"{"type":"object","title":"touchdown.Command","properties":{"step":{"type":"integer","description":"the command was applied before this step"},"time_s":{"type":"number"},"command":{"type":"object","properties":{"kind":{"type":"string"},"value":{}}}}}"#;
+
 /// The channels, in the order of [`Channel`]: topic, schema name, schema.
-const CHANNELS: [(&str, &str, &str); 8] = [
+const CHANNELS: [(&str, &str, &str); 9] = [
     (TOPIC_ROTOR, "touchdown.RotorState", SCHEMA_ROTOR),
     (TOPIC_CONTACT, "touchdown.BearingContact", SCHEMA_CONTACT),
     (TOPIC_SFD, "touchdown.SfdForce", SCHEMA_SFD),
@@ -65,6 +70,7 @@ const CHANNELS: [(&str, &str, &str); 8] = [
     (TOPIC_EVENTS, "touchdown.Event", SCHEMA_EVENT),
     (TOPIC_CAN_RX, "touchdown.CanFrame", SCHEMA_CAN),
     (TOPIC_CAN_TX, "touchdown.CanFrame", SCHEMA_CAN),
+    (TOPIC_COMMANDS, "touchdown.Command", SCHEMA_COMMAND),
 ];
 
 #[derive(Clone, Copy)]
@@ -77,6 +83,7 @@ enum Channel {
     Events,
     CanRx,
     CanTx,
+    Commands,
 }
 
 /// What a run log records about its run.
@@ -84,6 +91,8 @@ enum Channel {
 pub struct RunMeta {
     /// The resolved machine configuration (TOML).
     pub config_toml: String,
+    /// The resolved scenario (TOML); empty for runs without one.
+    pub scenario_toml: String,
     /// The configuration files as given: file name and contents, attached verbatim.
     pub attachments: Vec<(String, Vec<u8>)>,
     /// Solver step rate.
@@ -306,6 +315,13 @@ struct EventMsg {
 }
 
 #[derive(Serialize)]
+struct CommandMsg {
+    step: u64,
+    time_s: f64,
+    command: crate::emulator::Command,
+}
+
+#[derive(Serialize)]
 struct CanMsg {
     time_s: f64,
     wall_time_ns: u64,
@@ -343,6 +359,17 @@ fn can_msg(c: &CanRecord) -> CanMsg {
         len: c.frame.len,
         data: HexBytes(c.frame.data, if c.frame.remote { 0 } else { c.frame.len }),
     }
+}
+
+/// The `/rotor/state`, `/ab/contact` and `/sfd/force` messages of a state sample, exactly as
+/// the log writes them (for replay's bit-for-bit comparison).
+pub fn state_messages(s: &StateSample) -> [(&'static str, Vec<u8>); 3] {
+    let json = |v: serde_json::Result<Vec<u8>>| v.unwrap_or_default();
+    [
+        (TOPIC_ROTOR, json(serde_json::to_vec(&rotor_msg(s)))),
+        (TOPIC_CONTACT, json(serde_json::to_vec(&contact_msg(s)))),
+        (TOPIC_SFD, json(serde_json::to_vec(&sfd_msg(s)))),
+    ]
 }
 
 fn rotor_msg(s: &StateSample) -> RotorMsg {
@@ -470,6 +497,7 @@ impl RunLog {
             ("virtual_time", meta.virtual_time.to_string()),
             ("command_line", meta.command_line.clone()),
             ("config_toml", meta.config_toml.clone()),
+            ("scenario_toml", meta.scenario_toml.clone()),
             ("can_bus", meta.can_bus.clone().unwrap_or_default()),
         ];
         writer
@@ -566,6 +594,15 @@ impl RunLog {
             LogRecord::Event(e) => {
                 self.put(Channel::Events, log_time_ns(e.sim_time_s), &event_msg(e))
             }
+            LogRecord::Command(c) => self.put(
+                Channel::Commands,
+                log_time_ns(c.sim_time_s),
+                &CommandMsg {
+                    step: c.step,
+                    time_s: c.sim_time_s,
+                    command: c.command,
+                },
+            ),
             LogRecord::Can(c) => {
                 let channel = match c.direction {
                     CanDirection::Rx => Channel::CanRx,

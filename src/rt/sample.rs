@@ -193,6 +193,19 @@ pub enum LogRecord {
     Event(Event),
     /// A raw CAN frame the bridge sent or received.
     Can(CanRecord),
+    /// A controller command as the solver applied it.
+    Command(CommandRecord),
+}
+
+/// A command and the step it was applied before.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CommandRecord {
+    /// Index of the step it was applied before (the state's step count at that moment).
+    pub step: u64,
+    /// Simulated time then.
+    pub sim_time_s: f64,
+    /// The command.
+    pub command: crate::emulator::Command,
 }
 
 /// Which way a logged CAN frame went, seen from the emulator.
