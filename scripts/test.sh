@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The whole test suite: set up, then every unit and integration test in release mode (the physics
 # tests are numerically heavy), then the SocketCAN tests on real vcan (inside a throw-away QEMU
-# guest where the kernel has no CAN: rig/vcan-vm.sh), then one closing line with the totals.
-# TOUCHDOWN_SKIP_VCAN=1 leaves out the vcan part.
+# guest where the kernel has no CAN: rig/vcan-vm.sh), then the soak of repeated drops on vcan
+# (scripts/soak.sh, $TOUCHDOWN_SOAK_CYCLES cycles, default 20), then one closing line with the
+# totals. TOUCHDOWN_SKIP_VCAN=1 leaves out the vcan part and the soak.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -13,6 +14,10 @@ cargo test --release --all-targets "$@" 2>&1 | tee "$log"
 status=${PIPESTATUS[0]}
 if [[ $status == 0 && ${TOUCHDOWN_SKIP_VCAN:-0} != 1 ]]; then
 	scripts/test-vcan.sh 2>&1 | tee -a "$log"
+	status=${PIPESTATUS[0]}
+fi
+if [[ $status == 0 && ${TOUCHDOWN_SKIP_VCAN:-0} != 1 ]]; then
+	scripts/soak.sh 2>&1 | tee -a "$log"
 	status=${PIPESTATUS[0]}
 fi
 set -e

@@ -105,6 +105,14 @@ fn every_scenario_passes_with_the_reference_controller_and_fails_with_each_fault
             "{name}: /can/tx"
         );
 
+        // The log replays bit for bit: the same model, the logged commands at their steps.
+        let v = touchdown::replay::verify::verify(&log).expect("verify");
+        assert_eq!(v.divergence, None, "{name}: {v:#?}");
+        assert!(v.commands > 0 && v.messages_compared > 300, "{name}: {v:?}");
+        if name == "power-loss.toml" {
+            altered_log_diverges_where_it_was_altered(&log, &dir.path().join("altered.mcap"));
+        }
+
         let (_, none) = run_with(path, Fault::NoShutdown, &log);
         assert_eq!(
             failed(&none),
@@ -130,4 +138,70 @@ fn every_scenario_passes_with_the_reference_controller_and_fails_with_each_fault
             "{name}: stopped-heartbeat: {f:?}"
         );
     }
+}
+
+/// A copy of `log` with one `/rotor/state` message changed (its 501st, at 0.5 s: the first
+/// journal's x) is verified: the divergence names that time, channel and field.
+fn altered_log_diverges_where_it_was_altered(log: &Path, altered: &Path) {
+    use std::collections::BTreeMap;
+    let bytes = std::fs::read(log).expect("read log");
+    let mut out = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(altered).expect("create"),
+    ))
+    .expect("writer");
+    for record in mcap::read::LinearReader::new(&bytes).expect("reader") {
+        if let mcap::records::Record::Metadata(m) = record.expect("record") {
+            out.write_metadata(&m).expect("metadata");
+        }
+    }
+    let mut channels = BTreeMap::new();
+    let mut rotor = 0;
+    for m in mcap::MessageStream::new(&bytes).expect("stream") {
+        let m = m.expect("message");
+        let id = *channels.entry(m.channel.id).or_insert_with(|| {
+            let schema = m.channel.schema.as_ref().expect("schema");
+            let sid = out
+                .add_schema(&schema.name, &schema.encoding, &schema.data)
+                .expect("schema");
+            out.add_channel(
+                sid,
+                &m.channel.topic,
+                &m.channel.message_encoding,
+                &BTreeMap::new(),
+            )
+            .expect("channel")
+        });
+        let mut data = m.data.into_owned();
+        if m.channel.topic == "/rotor/state" {
+            rotor += 1;
+            if rotor == 501 {
+                let mut v: serde_json::Value = serde_json::from_slice(&data).expect("json");
+                let x = v["journals"][0]["x_um"].as_f64().expect("x");
+                v["journals"][0]["x_um"] = serde_json::json!(x + 1e-6);
+                data = serde_json::to_vec(&v).expect("json");
+            }
+        }
+        out.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
+            &data,
+        )
+        .expect("write");
+    }
+    out.finish().expect("finish");
+    drop(out);
+    let v = touchdown::replay::verify::verify(altered).expect("verify altered");
+    let d = v.divergence.expect("the altered message diverges");
+    assert_eq!(d.channel, "/rotor/state");
+    assert_eq!(d.field, "journals[0].x_um");
+    assert!((d.time_s - 0.5).abs() < 1e-9, "{d:?}");
+    assert_eq!(
+        v.messages_compared,
+        3 * 500,
+        "every message before it matched"
+    );
 }

@@ -66,6 +66,7 @@ fn report() -> DropReport {
         shutdown_latency_ms: Some(3.0),
         controller_heartbeat_max_gap_ms: Some(101.0),
         controller_heartbeat_timeouts: 0,
+        drops: Vec::new(),
     }
 }
 
@@ -251,21 +252,22 @@ fn junit_xml_parses_and_counts_the_failures() {
     );
 }
 
-/// With no controller attached nobody requests a shutdown: a scenario that expects one fails
-/// for that reason, exits 1, and its JUnit file says why; the same run without that expectation
-/// passes.
+/// A controller that never requests a shutdown fails a scenario that expects one, for that
+/// reason: exit 1, and the JUnit file says why. Without a controller (virtual time) the same
+/// expectation is skipped, said so, and the run passes on the rest.
 #[test]
 fn emulate_exits_nonzero_when_a_scenario_fails() {
     let failing = common::write_temp(
-        "no-controller.toml",
-        "name = \"no controller\"\nduration_s = 0.35\n[[events]]\nat_s = 0.1\nkind = \"power_loss\"\n[expect]\nshutdown_within_ms = 5.0\nmax_contact_force_n = 1.0e6\n",
+        "no-shutdown.toml",
+        "name = \"no shutdown\"\nduration_s = 0.35\n[[events]]\nat_s = 0.1\nkind = \"power_loss\"\n[expect]\nshutdown_within_ms = 5.0\nmax_contact_force_n = 1.0e6\n",
     );
     let dir = tempfile::tempdir().expect("temp dir");
     let junit = dir.path().join("v.xml");
     let log = dir.path().join("run.mcap");
     let out = common::run(&[
         "emulate",
-        "--virtual-time",
+        "--fault",
+        "no-shutdown",
         "--no-publish",
         "--scenario",
         failing.path_str(),
@@ -282,19 +284,21 @@ fn emulate_exits_nonzero_when_a_scenario_fails() {
     );
     let xml = std::fs::read_to_string(&junit).expect("junit written");
     assert!(xml.contains("failures=\"1\""), "{xml}");
-    let passing = common::write_temp(
-        "no-expectation.toml",
-        "name = \"no controller\"\nduration_s = 0.35\n[[events]]\nat_s = 0.1\nkind = \"power_loss\"\n[expect]\nmax_contact_force_n = 1.0e6\n",
-    );
     let out = common::run(&[
         "emulate",
         "--virtual-time",
         "--no-publish",
         "--scenario",
-        passing.path_str(),
+        failing.path_str(),
         "--out",
         log.to_str().expect("utf-8"),
     ]);
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     assert!(out.stdout.contains("verdict: PASS"), "{}", out.stdout);
+    assert!(
+        out.stdout
+            .contains("skipped (no controller in this run): shutdown_within_ms"),
+        "{}",
+        out.stdout
+    );
 }

@@ -21,7 +21,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use crossbeam_channel::{Receiver, Sender, TryRecvError};
 use serde::Serialize;
 
-use super::transport::{Link, Transport};
+use super::transport::{DRAIN_MAX_FRAMES, Link, Transport};
 use super::{
     Bearing, CounterCheck, CounterTracker, CtrlCmd, DecodeError, EmuAbHealth, EmuHeartbeat, EmuPos,
     EmuPower, EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind, Protocol,
@@ -566,6 +566,17 @@ impl<'a> Bridge<'a> {
     }
 }
 
+/// Takes up to [`DRAIN_MAX_FRAMES`] frames already waiting on `link`.
+pub fn drain<L: Link>(link: &L, mut on_frame: impl FnMut(&Frame)) -> io::Result<()> {
+    for _ in 0..DRAIN_MAX_FRAMES {
+        match link.try_recv()? {
+            Some(f) => on_frame(&f),
+            None => break,
+        }
+    }
+    Ok(())
+}
+
 /// Runs the bridge on `transport` until the solver closes its feedback queue.
 pub async fn run_bridge<T: Transport>(
     transport: &T,
@@ -603,6 +614,9 @@ pub async fn run_bridge<T: Transport>(
                     Ok(frame) => {
                         carried = true;
                         b.on_rx(&frame);
+                        if let Err(e) = drain(&link, |f| b.on_rx(f)) {
+                            break Some(e);
+                        }
                     }
                     Err(e) => break Some(e),
                 },

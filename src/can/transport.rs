@@ -26,7 +26,14 @@ pub trait Link: Send + Sync + 'static {
     fn send(&self, frame: &Frame) -> impl Future<Output = io::Result<()>> + Send;
     /// The next frame from the bus. Cancel-safe: a dropped call loses no frame.
     fn recv(&self) -> impl Future<Output = io::Result<Frame>> + Send;
+    /// A frame already waiting, without waiting for one (`None` when there is none): lets a
+    /// reader drain a burst without a trip through the runtime per frame.
+    fn try_recv(&self) -> io::Result<Option<Frame>>;
 }
+
+/// Most frames a reader takes with [`Link::try_recv`] after one `recv`, so a flood cannot
+/// starve its other work.
+pub const DRAIN_MAX_FRAMES: usize = 256;
 
 /// A bus that links can be opened on.
 pub trait Transport: Send + Sync + 'static {
@@ -159,6 +166,14 @@ impl Link for SocketCanLink {
         let f = self.socket.read_frame().await?;
         Ok(from_socketcan(&f))
     }
+
+    fn try_recv(&self) -> io::Result<Option<Frame>> {
+        match self.socket.try_read_frame() {
+            Ok(f) => Ok(Some(from_socketcan(&f))),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
 }
 
 /// Frames an endpoint of a [`Loopback`] bus holds before it loses them.
@@ -286,6 +301,21 @@ impl Link for LoopbackLink {
         tokio::select! {
             frame = rx.recv() => frame.ok_or_else(down_error),
             _ = up.wait_for(|up| !*up) => Err(down_error()),
+        }
+    }
+
+    fn try_recv(&self) -> io::Result<Option<Frame>> {
+        if !*self.up.borrow() {
+            return Err(down_error());
+        }
+        // Only `recv` holds the lock, and not across a `try_recv` of the same reader.
+        let Ok(mut rx) = self.rx.try_lock() else {
+            return Ok(None);
+        };
+        match rx.try_recv() {
+            Ok(f) => Ok(Some(f)),
+            Err(mpsc::error::TryRecvError::Empty) => Ok(None),
+            Err(mpsc::error::TryRecvError::Disconnected) => Err(down_error()),
         }
     }
 }

@@ -12,7 +12,9 @@ use serde::Serialize;
 
 use super::emulate::{FaultArg, parse_fault};
 use super::{CliError, print_stdout};
-use crate::can::bridge::{BridgeChannels, BridgeReport, BridgeSettings, FrameCounters, run_bridge};
+use crate::can::bridge::{
+    BridgeChannels, BridgeReport, BridgeSettings, FrameCounters, drain, run_bridge,
+};
 use crate::can::transport::{Link, SocketCan, Transport};
 use crate::can::{CounterTracker, CtrlHeartbeat, CtrlState, Frame, Message, MessageKind, Protocol};
 use crate::log::run_log::{RunLog, RunMeta, spawn_logger};
@@ -312,6 +314,9 @@ pub struct BenchCanArgs {
     /// The MCAP log of the bridge's frames.
     #[arg(long, value_name = "FILE", default_value = "bench-can.mcap")]
     pub out: PathBuf,
+    /// Measure the bridge without its log (the logger thread competes for the CPUs).
+    #[arg(long)]
+    pub no_log: bool,
 }
 
 /// The figures of `bench-can`.
@@ -347,6 +352,7 @@ fn peer_flood(
     rate: f64,
     seconds: f64,
     done: &std::sync::atomic::AtomicBool,
+    all_sent: &std::sync::atomic::AtomicBool,
 ) -> Result<PeerFigures, CliError> {
     runtime()?.block_on(async {
         let link = SocketCan::new(iface)
@@ -365,10 +371,12 @@ fn peer_flood(
         loop {
             tokio::select! {
                 r = link.recv() => if let Ok(f) = r {
-                    let now = Instant::now();
-                    first_rx.get_or_insert(now);
-                    last_rx = now;
+                    first_rx.get_or_insert_with(Instant::now);
                     let _ = counters.received(protocol, &f, &mut tracker);
+                    let _ = drain(&link, |f| {
+                        let _ = counters.received(protocol, f, &mut tracker);
+                    });
+                    last_rx = Instant::now();
                 },
                 _ = tick.tick() => {
                     let due = ((t0.elapsed().as_secs_f64() * rate) as u64).min(total);
@@ -385,6 +393,9 @@ fn peer_flood(
                         }
                         sent += 1;
                         last_tx = Instant::now();
+                    }
+                    if sent == total {
+                        all_sent.store(true, std::sync::atomic::Ordering::Relaxed);
                     }
                     match drain_until {
                         Some(t) if Instant::now() >= t => break,
@@ -421,9 +432,14 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
         can_bus: Some(args.can.clone()),
     };
-    let log = RunLog::create(&args.out, &meta)?;
     let (log_tx, log_rx) = crossbeam_channel::bounded(1 << 18);
-    let logger = spawn_logger(log_rx, log)?;
+    let logger = if args.no_log {
+        drop(log_rx);
+        None
+    } else {
+        Some(spawn_logger(log_rx, RunLog::create(&args.out, &meta)?)?)
+    };
+    let log_tx = logger.is_some().then_some(log_tx);
     // Four feedback frames per sample (positions A and B, power, touchdown) plus the slow ones.
     let samples_per_s = rate / 4.0;
     let (feedback_tx, feedback_rx) = crossbeam_channel::bounded::<StateSample>(1 << 16);
@@ -431,9 +447,12 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     let channels = BridgeChannels {
         feedback: feedback_rx,
         commands: commands_tx,
-        log: Some(log_tx),
+        log: log_tx,
         overruns: Arc::new(AtomicU64::new(0)),
     };
+    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let peer_sent = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let peer_sent_solver = Arc::clone(&peer_sent);
     let solver = std::thread::spawn(move || {
         // Both sockets open first (frames sent to a socket not yet open are not lost, just
         // never heard, which would count as lost here).
@@ -458,18 +477,27 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
             sample.sim_time_s = (k + 1) as f64 / samples_per_s;
             let _ = feedback_tx.send(sample);
         }
+        // The bridge ends with this queue: not before the peer has sent all it sends.
+        while !peer_sent_solver.load(std::sync::atomic::Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
     });
     let transport = SocketCan::new(&args.can);
     let settings = BridgeSettings {
         heartbeat_timeout_s: seconds + 1.0,
         ..BridgeSettings::default()
     };
-    let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let peer = {
         let done = Arc::clone(&done);
+        let peer_sent = Arc::clone(&peer_sent);
         let iface = args.can.clone();
         let protocol = protocol.clone();
-        std::thread::spawn(move || peer_flood(&iface, &protocol, rate, seconds, &done))
+        std::thread::spawn(move || {
+            let r = peer_flood(&iface, &protocol, rate, seconds, &done, &peer_sent);
+            // Never leave the solver waiting, even when the peer failed.
+            peer_sent.store(true, std::sync::atomic::Ordering::Relaxed);
+            r
+        })
     };
     let started = Instant::now();
     let bridge = runtime()?.block_on(run_bridge(&transport, &protocol, &settings, &channels));
@@ -480,10 +508,15 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     let wall_s = started.elapsed().as_secs_f64();
     let _ = solver.join();
     drop(channels);
-    let logged = logger
-        .join()
-        .map_err(|_| CliError::Failed("the logger thread panicked".into()))?;
-    let stats = logged.log.finish(&serde_json::Value::Null)?;
+    let log_messages = match logger {
+        Some(h) => {
+            let logged = h
+                .join()
+                .map_err(|_| CliError::Failed("the logger thread panicked".into()))?;
+            logged.log.finish(&serde_json::Value::Null)?.messages
+        }
+        None => 0,
+    };
     let figures = BenchFigures {
         seconds: wall_s,
         bridge_tx_frames_per_s: peer.counters.rx_frames as f64 / peer.rx_window_s,
@@ -500,7 +533,7 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
             + peer.counters.frames_lost_by_counters,
         bridge,
         peer: peer.counters,
-        log_messages: stats.messages,
+        log_messages,
     };
     print_stdout(&(serde_json::to_string(&figures).unwrap_or_default() + "\n"))?;
     if figures.frames_lost_to_bridge + figures.frames_lost_to_peer > 0 {

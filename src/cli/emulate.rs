@@ -26,6 +26,9 @@ pub struct EmulateArgs {
     /// Length of the run, overriding the scenario's.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
+    /// Run the scenario's timeline N times back to back (drop cycles for a soak).
+    #[arg(long, value_name = "N")]
+    pub cycles: Option<u32>,
     /// Solver rate, overriding rt.rate_hz.
     #[arg(long, value_name = "R")]
     pub rate_hz: Option<f64>,
@@ -143,6 +146,15 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
     let mut scenario = Scenario::load_or_default(args.scenario.as_deref())?;
     if let Some(t) = args.duration_s {
         scenario.duration_s = positive_duration(t)?;
+    }
+    if let Some(n) = args.cycles {
+        if n == 0 {
+            return Err(CliError::Usage {
+                option: "--cycles",
+                reason: "must be at least 1".into(),
+            });
+        }
+        scenario = scenario.repeated(n);
     }
     let mut attachments = Vec::new();
     for path in [&args.config, &args.scenario].into_iter().flatten() {

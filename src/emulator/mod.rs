@@ -41,8 +41,25 @@ pub trait Outbox {
     fn thermal(&mut self, sample: &ThermalSample);
 }
 
-/// The figures of the drop in a run.
+/// One drop of a run, from power-good falling to the rotor levitated again.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct DropRecord {
+    /// When power-good fell.
+    pub power_good_lost_s: f64,
+    /// The first journal contact after it.
+    pub touchdown_s: Option<f64>,
+    /// The controller's first shutdown request after it.
+    pub shutdown_s: Option<f64>,
+    /// That request's reason.
+    pub shutdown_reason: Option<ShutdownReason>,
+    /// When the rotor was levitated again (power good, amplifiers on, no contact).
+    pub relevitated_s: Option<f64>,
+    /// Largest rotor–inner-race force of this drop.
+    pub max_contact_force_n: f64,
+}
+
+/// The figures of the drop in a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct DropReport {
     /// When power was lost (first time), run time.
     pub power_loss_s: Option<f64>,
@@ -77,6 +94,8 @@ pub struct DropReport {
     pub controller_heartbeat_max_gap_ms: Option<f64>,
     /// Times the controller's heartbeat timed out (from the CAN bridge).
     pub controller_heartbeat_timeouts: u32,
+    /// Every drop of the run (one per power-good loss), in order.
+    pub drops: Vec<DropRecord>,
 }
 
 /// The position sensors' reading as the controller is told it.
@@ -129,6 +148,8 @@ pub struct Emulator {
     drop_start_s: Option<f64>,
     can_silence_s: Option<f64>,
     injections: Injections,
+    /// Preallocated for every power loss of the timeline: pushing never allocates.
+    drops: Vec<DropRecord>,
     brake: bool,
     steps: u64,
 }
@@ -185,6 +206,13 @@ impl Emulator {
                 can_silent_until_s: None,
                 heartbeat_dropped_until_s: None,
             },
+            drops: Vec::with_capacity(
+                8 + scenario
+                    .events
+                    .iter()
+                    .filter(|e| e.kind == scenario::EventKind::PowerLoss)
+                    .count(),
+            ),
             brake: false,
             steps,
         };
@@ -269,6 +297,12 @@ impl Emulator {
                 if self.shutdown.is_none() {
                     self.shutdown = Some((t, reason));
                 }
+                if let Some(d) = self.drops.last_mut()
+                    && d.shutdown_s.is_none()
+                {
+                    d.shutdown_s = Some(t);
+                    d.shutdown_reason = Some(reason);
+                }
                 outbox.event(Event {
                     sim_time_s: t,
                     kind: EventKind::ShutdownRequested,
@@ -324,6 +358,14 @@ impl Emulator {
         }
         if self.power_good && !self.out.power_good {
             self.power_good_lost_s.get_or_insert(self.state.time_s);
+            // Within the capacity reserved for the timeline's power losses; past it (losses
+            // from outside the timeline), the drop is not recorded rather than allocate.
+            if self.drops.len() < self.drops.capacity() {
+                self.drops.push(DropRecord {
+                    power_good_lost_s: self.state.time_s,
+                    ..DropRecord::default()
+                });
+            }
             outbox.event(Event {
                 sim_time_s: self.state.time_s,
                 kind: EventKind::PowerGoodLost,
@@ -340,9 +382,43 @@ impl Emulator {
             });
         }
         self.power_good = self.out.power_good;
+        self.track_drop();
         self.observe(outbox);
         self.fill_sample();
         Ok(())
+    }
+
+    /// The current drop's touchdown, peak force and re-levitation.
+    fn track_drop(&mut self) {
+        let t = self.state.time_s;
+        let Some(d) = self.drops.last_mut() else {
+            return;
+        };
+        let force = self
+            .out
+            .bearings
+            .iter()
+            .map(|b| b.contact_force_n)
+            .fold(0.0, f64::max);
+        if d.relevitated_s.is_some() {
+            return;
+        }
+        d.max_contact_force_n = d.max_contact_force_n.max(force);
+        if force > 0.0 && d.touchdown_s.is_none() {
+            d.touchdown_s = Some(t);
+        }
+        if d.touchdown_s.is_some()
+            && force == 0.0
+            && self.out.power_good
+            && self.inputs.amplifiers_enabled
+            && self.inputs.levitation_enabled
+            && (0..BEARINGS).all(|b| {
+                let j = self.model.journal_xy_m(&self.state, b);
+                j[0].hypot(j[1]) < 0.5 * self.model.clearance_m()
+            })
+        {
+            d.relevitated_s = Some(t);
+        }
     }
 
     /// Starts an injected fault of the timeline.
@@ -541,6 +617,7 @@ impl Emulator {
             },
             controller_heartbeat_max_gap_ms: None,
             controller_heartbeat_timeouts: 0,
+            drops: self.drops.clone(),
         }
     }
 }

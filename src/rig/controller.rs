@@ -7,7 +7,8 @@
 //! feedback, so its latency is the feedback period plus the transport); it counts each drop (a
 //! contact after a power loss) with the damage the emulator reports for it. It fails safe the
 //! same way, with a shutdown for a fault, when the rotor touches down while it should be
-//! levitated, or when the feedback stops for longer than its timeout. When power-good returns
+//! levitated (once it has been seen levitated: lifting off the bearings takes a while), or when
+//! the feedback stops for longer than its timeout. When power-good returns
 //! it levitates and spins up again. A [`Fault`] makes it misbehave on purpose so that scenario
 //! tests are seen to fail when they should.
 
@@ -76,6 +77,10 @@ pub struct CommandOut {
     /// Speed setpoint.
     pub speed_setpoint_rpm: f64,
 }
+
+/// How long the rotor must be seen off its bearings, after levitation is commanded, before a
+/// touchdown counts as unexpected: a rotor lifting off still bounces for a few tens of ms.
+pub const ARM_AFTER_S: f64 = 0.05;
 
 /// What to send now.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -152,6 +157,11 @@ pub struct Supervisor {
     pending_shutdown: Option<(f64, ShutdownReason)>,
     was_power_good: bool,
     last_feedback_s: Option<f64>,
+    /// The rotor has been seen levitated (no contact for [`ARM_AFTER_S`]) since levitation was
+    /// last commanded: only then is a touchdown unexpected.
+    armed: bool,
+    /// Since when the feedback shows no contact while levitating.
+    clear_since_s: Option<f64>,
     drops: Vec<DropRecord>,
 }
 
@@ -175,6 +185,8 @@ impl Supervisor {
             pending_shutdown: None,
             was_power_good: true,
             last_feedback_s: None,
+            armed: false,
+            clear_since_s: None,
             drops: Vec::new(),
         }
     }
@@ -199,7 +211,15 @@ impl Supervisor {
         if self.was_power_good && !fb.power_good {
             out.command = Some(self.shut_down(fb.time_s, DropCause::PowerLoss));
         } else if self.state == SupervisorState::Levitating && fb.power_good && fb.contact {
-            out.command = Some(self.shut_down(fb.time_s, DropCause::Touchdown));
+            if self.armed {
+                out.command = Some(self.shut_down(fb.time_s, DropCause::Touchdown));
+            }
+        } else if self.state == SupervisorState::Levitating && !fb.contact {
+            let since = *self.clear_since_s.get_or_insert(fb.time_s);
+            self.armed |= fb.time_s - since >= ARM_AFTER_S;
+        }
+        if fb.contact {
+            self.clear_since_s = None;
         }
         if !self.was_power_good && fb.power_good && self.state != SupervisorState::Levitating {
             // Power back: levitate and spin up again.
@@ -247,6 +267,7 @@ impl Supervisor {
             damage: None,
         });
         self.state = SupervisorState::ShuttingDown;
+        self.armed = false;
         self.command = CommandOut {
             levitation_enable: false,
             amplifier_enable: false,

@@ -8,7 +8,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use super::controller::{DropRecord, Feedback, Outgoing, Supervisor, SupervisorState};
-use crate::can::bridge::{FrameCounters, LinkFigures, POLL_PERIOD};
+use crate::can::bridge::{FrameCounters, LinkFigures, POLL_PERIOD, drain};
 use crate::can::transport::{Link, Transport};
 use crate::can::{
     CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState, Frame, Message, MessageKind,
@@ -199,6 +199,9 @@ pub async fn run_controller<T: Transport>(
                 r = link.recv() => match r {
                     Ok(frame) => {
                         e.on_rx(&frame);
+                        if let Err(err) = drain(&link, |f| e.on_rx(f)) {
+                            break Some(err);
+                        }
                         if let Err(err) = e.flush(&link).await {
                             break Some(err);
                         }

@@ -116,6 +116,14 @@ pub struct Scenario {
     /// What must follow.
     #[serde(default)]
     pub expect: Expectations,
+    /// Run the timeline this many times back to back (a soak of drop cycles); the loaded
+    /// scenario holds the whole expanded timeline and says 1 here.
+    #[serde(default = "one")]
+    pub repeat: u32,
+}
+
+fn one() -> u32 {
+    1
 }
 
 /// What a shutdown's latency is measured from.
@@ -196,11 +204,33 @@ impl Scenario {
         })?;
         // Stable: events at the same time keep their file order.
         s.events.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
-        Ok(s)
+        let cycles = s.repeat;
+        s.repeat = 1;
+        Ok(s.repeated(cycles))
+    }
+
+    /// The timeline `cycles` times back to back: each event again every `duration_s`, the
+    /// duration `cycles` times as long. An event at the very end of a cycle stays in its cycle.
+    pub fn repeated(&self, cycles: u32) -> Scenario {
+        let mut s = self.clone();
+        let cycle_s = self.duration_s;
+        s.duration_s = cycle_s * f64::from(cycles.max(1));
+        s.events = (0..cycles.max(1))
+            .flat_map(|k| {
+                self.events.iter().map(move |e| TimedEvent {
+                    at_s: e.at_s + f64::from(k) * cycle_s,
+                    ..*e
+                })
+            })
+            .collect();
+        s
     }
 
     fn validate(&self) -> Result<(), Invalid> {
         positive("duration_s", self.duration_s)?;
+        if self.repeat == 0 {
+            return Err(Invalid::new("repeat", "must be at least 1"));
+        }
         let e = &self.expect;
         for (key, v) in [
             ("expect.shutdown_within_ms", e.shutdown_within_ms),
