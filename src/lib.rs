@@ -22,6 +22,7 @@ pub mod model;
 pub mod plot;
 pub mod replay;
 pub mod rig;
+pub mod rng;
 pub mod rt;
 pub mod scenario;
 pub mod sim;

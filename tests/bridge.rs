@@ -9,6 +9,7 @@ use std::time::Duration;
 use touchdown::can::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
 use touchdown::can::transport::{Link, Loopback, Transport};
 use touchdown::can::{Frame, MessageKind, Protocol};
+use touchdown::rng::SplitMix64;
 use touchdown::rt::sample::{StateSample, flags};
 
 fn runtime() -> tokio::runtime::Runtime {
@@ -107,17 +108,8 @@ fn a_bus_that_goes_down_is_reopened_while_samples_keep_coming() {
     assert_eq!(fast, 1500 - report.feedback_samples_unsent);
 }
 
-/// splitmix64, for reproducible random frames.
-fn splitmix(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-fn random_frame(state: &mut u64) -> Frame {
-    let r = splitmix(state);
+fn random_frame(rng: &mut SplitMix64) -> Frame {
+    let r = rng.next_u64();
     let extended = r & 0xF == 0;
     let id = if extended {
         ((r >> 8) & 0x1FFF_FFFF) as u32
@@ -137,7 +129,7 @@ fn random_frame(state: &mut u64) -> Frame {
         extended,
         remote: (r >> 50) & 0x1F == 0,
         len,
-        data: splitmix(state).to_le_bytes(),
+        data: rng.next_u64().to_le_bytes(),
     }
 }
 
@@ -158,9 +150,9 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
     // What the frames are, by the protocol's own decoder: the oracle for the bridge's counts.
     let mut expected_bad = 0u64;
     let mut expected_unknown = 0u64;
-    let mut state = 42u64;
+    let mut rng = SplitMix64::new(42);
     for _ in 0..FRAMES {
-        let f = random_frame(&mut state);
+        let f = random_frame(&mut rng);
         match protocol.decode(&f) {
             Err(touchdown::can::DecodeError::UnknownId { .. }) => {
                 expected_unknown += 1;
@@ -181,9 +173,9 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
     let report: BridgeReport = runtime().block_on(async {
         let peer = bus.open().expect("peer");
         let send = async {
-            let mut state = 42u64;
+            let mut rng = SplitMix64::new(42);
             for k in 0..FRAMES {
-                peer.send(&random_frame(&mut state)).await.expect("send");
+                peer.send(&random_frame(&mut rng)).await.expect("send");
                 if k % 1024 == 1023 {
                     // Let the bridge drain its queue: the loopback bus drops from full queues.
                     tokio::time::sleep(Duration::from_millis(1)).await;

@@ -815,21 +815,13 @@ fn cantools(request: &serde_json::Value) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("cantools_oracle prints JSON")
 }
 
-/// A deterministic generator (splitmix64), so the oracle sees the same frames every run.
-struct SplitMix(u64);
+/// A deterministic generator, so the oracle sees the same frames every run.
+struct SplitMix(touchdown::rng::SplitMix64);
 
 impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
     fn raw(&mut self, s: &SignalLayout) -> i64 {
         let span = (s.raw_max - s.raw_min + 1) as u64;
-        s.raw_min + (self.next() % span) as i64
+        s.raw_min + (self.0.next_u64() % span) as i64
     }
 }
 
@@ -840,7 +832,7 @@ fn hex(data: &[u8]) -> String {
 #[test]
 fn cantools_reads_the_same_bytes_both_ways() {
     let p = protocol();
-    let mut rng = SplitMix(0x70C4_D0A1);
+    let mut rng = SplitMix(touchdown::rng::SplitMix64::new(0x70C4_D0A1));
     // Every message at its edges, then random raw values of every signal.
     let mut cases: Vec<(MessageKind, Values, u8)> = Vec::new();
     for kind in MessageKind::ALL {
@@ -856,7 +848,7 @@ fn cantools_reads_the_same_bytes_both_ways() {
             .iter()
             .map(|s| (s.name.clone(), s.physical(rng.raw(s))))
             .collect();
-        cases.push((kind, values, (rng.next() % 16) as u8));
+        cases.push((kind, values, (rng.0.next_u64() % 16) as u8));
     }
 
     let frames: Vec<Frame> = cases

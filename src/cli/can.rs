@@ -20,6 +20,7 @@ use crate::can::{CounterTracker, CtrlHeartbeat, CtrlState, Frame, Message, Messa
 use crate::log::run_log::{RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Periods, Supervisor};
 use crate::rig::run::run_controller;
+use crate::rng::SplitMix64;
 use crate::rt::sample::{StateSample, flags};
 use crate::rt::signal::StopFlag;
 
@@ -178,43 +179,31 @@ impl TrafficCounts {
     }
 }
 
-/// splitmix64 (Steele, Lea & Flood 2014): a small seeded generator.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
+/// Uniform below `n`.
+fn below(rng: &mut SplitMix64, n: u64) -> u64 {
+    rng.next_u64() % n
 }
 
 /// One malformed frame and its kind.
-fn malformed(protocol: &Protocol, rng: &mut SplitMix, counts: &mut TrafficCounts) -> Frame {
-    let mut data = rng.next().to_le_bytes();
+fn malformed(protocol: &Protocol, rng: &mut SplitMix64, counts: &mut TrafficCounts) -> Frame {
+    let mut data = rng.next_u64().to_le_bytes();
     let ids: Vec<u16> = protocol.messages().iter().map(|m| m.id).collect();
-    let pick = ids[rng.below(ids.len() as u64) as usize];
-    match rng.below(5) {
+    let pick = ids[below(rng, ids.len() as u64) as usize];
+    match below(rng, 5) {
         0 => loop {
-            let id = rng.below(0x800) as u16;
+            let id = below(rng, 0x800) as u16;
             if !ids.contains(&id) {
                 counts.unknown_standard_id += 1;
-                let len = rng.below(9) as usize;
+                let len = below(rng, 9) as usize;
                 break Frame::standard(id, &data[..len]);
             }
         },
         1 => {
             counts.extended_id += 1;
             Frame {
-                id: (rng.below(1 << 29)) as u32,
+                id: (below(rng, 1 << 29)) as u32,
                 extended: true,
-                len: rng.below(9) as u8,
+                len: below(rng, 9) as u8,
                 data,
                 ..Frame::default()
             }
@@ -230,7 +219,7 @@ fn malformed(protocol: &Protocol, rng: &mut SplitMix, counts: &mut TrafficCounts
                     )
                     .dlc,
             );
-            let len = (dlc + 1 + rng.below(8) as usize) % 9;
+            let len = (dlc + 1 + below(rng, 8) as usize) % 9;
             Frame::standard(pick, &data[..len])
         }
         3 => {
@@ -238,7 +227,7 @@ fn malformed(protocol: &Protocol, rng: &mut SplitMix, counts: &mut TrafficCounts
             Frame {
                 id: u32::from(pick),
                 remote: true,
-                len: rng.below(9) as u8,
+                len: below(rng, 9) as u8,
                 ..Frame::default()
             }
         }
@@ -247,12 +236,12 @@ fn malformed(protocol: &Protocol, rng: &mut SplitMix, counts: &mut TrafficCounts
             // Enum signals with raw values past their tables: CTRL_SHUTDOWN.Reason (bits 4-7,
             // 0..=3), CTRL_HEARTBEAT.State (bits 8-11, 0..=4), EMU_HEARTBEAT.State (bits 0-3,
             // 0..=5).
-            let (id, byte, shift, min) = match rng.below(3) {
+            let (id, byte, shift, min) = match below(rng, 3) {
                 0 => (0x210u16, 0usize, 4u32, 4u64),
                 1 => (0x2F0, 1, 0, 5),
                 _ => (0x1F0, 0, 0, 6),
             };
-            let raw = (min + rng.below(16 - min)) as u8;
+            let raw = (min + below(rng, 16 - min)) as u8;
             data[byte] = (data[byte] & !(0xF << shift)) | (raw << shift);
             Frame::standard(id, &data)
         }
@@ -268,7 +257,7 @@ pub fn run_can_traffic(args: &CanTrafficArgs) -> Result<(), CliError> {
         let link = transport
             .open()
             .map_err(|e| CliError::Failed(e.to_string()))?;
-        let mut rng = SplitMix(args.seed);
+        let mut rng = SplitMix64::new(args.seed);
         let mut counts = TrafficCounts::default();
         for i in 0..args.frames {
             let frame = malformed(&protocol, &mut rng, &mut counts);

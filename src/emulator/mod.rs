@@ -118,14 +118,9 @@ struct Injections {
     heartbeat_dropped_until_s: Option<f64>,
 }
 
-/// Uniform in [-1, 1) from `key` (splitmix64; Steele, Lea & Flood 2014), for seeded sensor
-/// noise that is the same in every run.
+/// Uniform in [-1, 1) from `key`, for seeded sensor noise that is the same in every run.
 fn unit_noise(key: u64) -> f64 {
-    let mut z = key.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    2.0 * crate::rng::SplitMix64::new(key).next_unit() - 1.0
 }
 
 /// The emulated machine.

@@ -132,8 +132,8 @@ fn first_difference(
                 )
             })
         }
-        // Numbers compare by their text, which is how the log stores them (bit for bit).
-        _ => (a.to_string() != b.to_string()).then(|| (path.into(), a.to_string(), b.to_string())),
+        // Numbers are parsed exactly (`float_roundtrip`): equal values are equal bits.
+        _ => (a != b).then(|| (path.into(), a.to_string(), b.to_string())),
     }
 }
 

@@ -47,8 +47,8 @@ use serde::{Deserialize, Serialize};
 
 use super::SweepError;
 use super::path::{ParamPath, Set};
-use super::rng::SplitMix64;
 use crate::config::{ConfigError, MachineConfig, Source, parse_toml};
+use crate::rng::SplitMix64;
 
 /// Version tag of a case definition; part of its hash.
 pub const CASE_DEFINITION: &str = "touchdown-sweep-case/1";

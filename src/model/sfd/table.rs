@@ -214,15 +214,15 @@ impl SfdTable {
         samples: usize,
         seed: u64,
     ) -> Result<TableCheck, SfdError> {
-        let mut rng = SplitMix64(seed);
+        let mut rng = crate::rng::SplitMix64::new(seed);
         let c = self.clearance_m;
         let (mut max_d, mut max_i, mut sum_d2) = (0.0_f64, 0.0_f64, 0.0);
         for _ in 0..samples {
-            let eps = self.max_eccentricity_ratio * rng.unit();
-            let phi = std::f64::consts::TAU * rng.unit();
+            let eps = self.max_eccentricity_ratio * rng.next_unit();
+            let phi = std::f64::consts::TAU * rng.next_unit();
             let pos = [eps * c * phi.cos(), eps * c * phi.sin()];
-            let dir_v = std::f64::consts::TAU * rng.unit();
-            let dir_a = std::f64::consts::TAU * rng.unit();
+            let dir_v = std::f64::consts::TAU * rng.next_unit();
+            let dir_a = std::f64::consts::TAU * rng.next_unit();
             let vel = [dir_v.cos(), dir_v.sin()];
             let acc = [dir_a.cos(), dir_a.sin()];
             let fe = solver.coefficients(pos)?;
@@ -262,23 +262,5 @@ impl SfdTable {
                 0.0
             },
         })
-    }
-}
-
-/// SplitMix64 (Steele, Lea & Flood 2014): a small deterministic generator for the check.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
 }

@@ -1,7 +1,8 @@
-//! The seeded generator of the Monte-Carlo axes: SplitMix64 (Steele, Lea and Flood, "Fast
-//! splittable pseudorandom number generators", OOPSLA 2014; the constants of Vigna's reference
-//! `splitmix64.c`). Small, fast, fully specified by its seed, and the same on every platform: the
-//! case list of a plan is a pure function of the plan. Not for cryptography.
+//! The project's one seeded generator: SplitMix64 (Steele, Lea and Flood, "Fast splittable
+//! pseudorandom number generators", OOPSLA 2014; the constants of Vigna's reference
+//! `splitmix64.c`). Small, fast, fully specified by its seed, and the same on every platform:
+//! the sweeps' Monte-Carlo samples, the emulator's sensor noise, the damper table's check points
+//! and the malformed CAN traffic are pure functions of their seeds. Not for cryptography.
 
 /// SplitMix64: a 64-bit state advanced by the golden-ratio increment and mixed on output.
 #[derive(Debug, Clone)]
