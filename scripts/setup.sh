@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Installs what touchdown needs beyond a Rust toolchain, on Debian as root (or with sudo): the
 # font the PNG plots use, Slurm and MUNGE for the single-node cluster of the sweep tests
-# (scripts/slurm.sh), and a Python virtual environment (.venv) with the independent tools
-# the tests check against (the `mcap` reader, the `rainflow` counter, the `cantools` CAN codec). Idempotent: installs only what is missing.
+# (scripts/slurm.sh), can-utils (candump, canplayer, cansend: the vcan replay tests run the host's
+# binaries in the guest), and a Python virtual environment (.venv) with the independent tools
+# the tests check against (the `mcap` reader, the `rainflow` counter, the `cantools` CAN codec,
+# `python-can`'s candump log reader). Idempotent: installs only what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need_apt=()
-for p in fonts-dejavu-core python3-venv slurmctld slurmd slurm-client munge; do
+for p in fonts-dejavu-core python3-venv slurmctld slurmd slurm-client munge can-utils; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'ok installed' || need_apt+=("$p")
 done
 # A python3 that is not Debian's (pyenv, /usr/local) brings its own venv module.
@@ -27,8 +29,8 @@ fi
 command -v cargo >/dev/null || { echo "setup: cargo not found: install Rust 1.95 or newer (rustup)" >&2; exit 1; }
 
 # Python oracles for the tests, pinned to the major versions the tests were written against.
-if ! .venv/bin/python -c 'import mcap, rainflow, cantools' 2>/dev/null; then
+if ! .venv/bin/python -c 'import mcap, rainflow, cantools, can' 2>/dev/null; then
   echo "setup: creating .venv with the Python test oracles" >&2
   python3 -m venv .venv
-  .venv/bin/pip install -q --disable-pip-version-check 'mcap>=1.2,<2' 'rainflow>=3.2,<4' 'cantools>=39'
+  .venv/bin/pip install -q --disable-pip-version-check 'mcap>=1.2,<2' 'rainflow>=3.2,<4' 'cantools>=39' 'python-can>=4.2,<5'
 fi

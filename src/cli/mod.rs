@@ -3,11 +3,13 @@
 //! Exit codes: 0 success, 1 a run that failed, 2 bad input (arguments or configuration).
 
 mod can;
+mod candump;
 mod drop;
 mod emulate;
 mod modal;
 mod monitor;
 mod plot;
+mod replay;
 mod sfd;
 mod study;
 mod sweep;
@@ -71,6 +73,14 @@ pub enum Command {
     /// Design sweeps over parameter axes: on this machine (resumable) or as Slurm job arrays,
     /// merged into one table with plots.
     Sweep(sweep::SweepArgs),
+    /// A run log's CAN frames as a can-utils candump log (`candump -l` format), the
+    /// emulator's under IFACE and the ones it received under IFACE-rx.
+    Export(candump::ExportArgs),
+    /// A candump log (`candump -l` / `-L`) as a run log with `/can/tx` and `/can/rx`.
+    Import(candump::ImportArgs),
+    /// A logged run again: its CAN feedback onto a bus with the logged timing (`--can`), or
+    /// the model re-run from the log and compared with it byte for byte (`--verify`).
+    Replay(replay::ReplayArgs),
 }
 
 /// Everything a command can fail with.
@@ -111,6 +121,23 @@ pub enum CliError {
     /// A sweep's plan, directory or run failed.
     #[error(transparent)]
     Sweep(Box<crate::sweep::SweepError>),
+    /// A candump file is malformed, or a frame has no candump form.
+    #[error(transparent)]
+    Candump(#[from] crate::log::candump::CandumpError),
+    /// A replay onto a bus could not run.
+    #[error(transparent)]
+    Send(#[from] crate::replay::send::SendError),
+    /// A log could not be verified.
+    #[error(transparent)]
+    Verify(#[from] crate::replay::verify::VerifyError),
+    /// An input file could not be read.
+    #[error("cannot read {path}: {cause}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
     /// Writing output failed.
     #[error("cannot write {path}: {cause}")]
     Write {
@@ -134,6 +161,9 @@ impl CliError {
             CliError::Config(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
             CliError::Sweep(e) if e.is_bad_input() => 2,
+            CliError::Candump(e) if e.is_bad_input() => 2,
+            CliError::Send(e) if e.is_bad_input() => 2,
+            CliError::Verify(crate::replay::verify::VerifyError::Incomplete { .. }) => 2,
             CliError::Shm(
                 crate::rt::shm::ShmError::InvalidInstance { .. }
                 | crate::rt::shm::ShmError::InvalidPrefix { .. },
@@ -146,6 +176,10 @@ impl CliError {
             | CliError::Failed(_)
             | CliError::Shm(_)
             | CliError::Sweep(_)
+            | CliError::Candump(_)
+            | CliError::Send(_)
+            | CliError::Verify(_)
+            | CliError::Read { .. }
             | CliError::Write { .. } => 1,
         }
     }
@@ -166,6 +200,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::CanTraffic(args) => can::run_can_traffic(&args),
         Command::BenchCan(args) => can::run_bench_can(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Export(args) => candump::run_export(&args),
+        Command::Import(args) => candump::run_import(&args),
+        Command::Replay(args) => replay::run(&args),
     }
 }
 

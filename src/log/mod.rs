@@ -5,6 +5,8 @@
 //! since the start for a real-time run; its `/rt/timing` uses the step deadlines instead).
 //! Chunks are zstd-compressed and bounded, so a killed run loses at most its last chunk.
 
+pub mod can_frames;
+pub mod candump;
 pub mod drop_log;
 pub mod read;
 pub mod run_log;

@@ -1,0 +1,137 @@
+//! `touchdown replay RUN.mcap`: `--can IFACE` sends the log's CAN feedback onto a bus again
+//! with its logged timing ([`crate::replay::send`]); `--verify` re-runs the model from the log
+//! and compares its state channels with the logged ones ([`crate::replay::verify`]).
+
+use std::path::PathBuf;
+
+use clap::{ArgGroup, Args};
+
+use super::{CliError, print_stdout};
+use crate::can::transport::SocketCan;
+use crate::replay::send::{Schedule, SendReport, Settings, send};
+use crate::replay::verify::{VerifyReport, verify};
+use crate::rt::signal::StopFlag;
+
+/// Arguments of `touchdown replay`.
+#[derive(Debug, Args)]
+#[command(group(ArgGroup::new("mode").required(true).args(["can", "verify"])))]
+pub struct ReplayArgs {
+    /// The run log.
+    #[arg(value_name = "RUN.mcap")]
+    pub log: PathBuf,
+    /// Send the log's `/can/tx` frames (the emulator's feedback) onto this SocketCAN interface
+    /// with their logged wall-clock timing.
+    #[arg(long, value_name = "IFACE", conflicts_with = "verify")]
+    pub can: Option<String>,
+    /// Speed-up of the replay: the logged intervals are divided by it.
+    #[arg(long, value_name = "R", default_value_t = 1.0, requires = "can")]
+    pub rate: f64,
+    /// Start over after the last frame, until SIGINT or SIGTERM.
+    #[arg(long = "loop", requires = "can")]
+    pub repeat: bool,
+    /// Run the model again from the log's configuration, scenario and commands, and compare
+    /// its state channels with the logged ones byte for byte; exit 1 at a difference.
+    #[arg(long)]
+    pub verify: bool,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `touchdown replay`.
+pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
+    match &args.can {
+        Some(iface) => run_send(args, iface),
+        None => run_verify(args),
+    }
+}
+
+fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(CliError::Usage {
+            option: "--rate",
+            reason: format!("{} is not a positive number", args.rate),
+        });
+    }
+    let schedule = Schedule::from_log(&args.log)?;
+    let stop = StopFlag::register()
+        .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
+    let settings = Settings {
+        rate: args.rate,
+        repeat: args.repeat,
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::Failed(format!("starting the tokio runtime: {e}")))?;
+    let report = runtime.block_on(send(&SocketCan::new(iface), &schedule, &settings, || {
+        stop.is_set()
+    }))?;
+    print_stdout(&if args.json {
+        serde_json::to_string(&report).unwrap_or_default() + "\n"
+    } else {
+        send_text(args, &report)
+    })?;
+    match report.send_errors {
+        0 => Ok(()),
+        n => Err(CliError::Failed(format!(
+            "{n} of {} frames failed to send; the first: {}",
+            report.frames_sent + n,
+            report.first_send_error.as_deref().unwrap_or("?")
+        ))),
+    }
+}
+
+fn send_text(args: &ReplayArgs, r: &SendReport) -> String {
+    format!(
+        "replayed {} frames of {} onto {} at rate {} ({} pass(es) of {} frames{}) in {:.3} s; lateness worst {:.3} ms, mean {:.3} ms; {} send error(s)\n",
+        r.frames_sent,
+        args.log.display(),
+        r.bus,
+        r.rate,
+        r.passes,
+        r.frames_per_pass,
+        if r.stopped {
+            ", stopped by a signal"
+        } else {
+            ""
+        },
+        r.wall_time_s,
+        r.worst_lateness_ms,
+        r.mean_lateness_ms,
+        r.send_errors,
+    )
+}
+
+fn verify_text(r: &VerifyReport) -> String {
+    let mut t = format!(
+        "verify {}: {} steps replayed, {} commands applied, {} state messages compared: ",
+        r.path, r.steps, r.commands, r.messages_compared
+    );
+    match &r.divergence {
+        None => t += "identical to the log\n",
+        Some(d) => {
+            t += &format!(
+                "DIVERGED at {:.6} s on {} (message {}), field {}: logged {}, replayed {}\n",
+                d.time_s, d.channel, d.sequence, d.field, d.logged, d.replayed
+            )
+        }
+    }
+    t
+}
+
+fn run_verify(args: &ReplayArgs) -> Result<(), CliError> {
+    let report = verify(&args.log)?;
+    print_stdout(&if args.json {
+        serde_json::to_string(&report).unwrap_or_default() + "\n"
+    } else {
+        verify_text(&report)
+    })?;
+    match &report.divergence {
+        None => Ok(()),
+        Some(d) => Err(CliError::Failed(format!(
+            "{}: the replay diverges from the log at {:.6} s on {}, field {}: logged {}, replayed {}",
+            report.path, d.time_s, d.channel, d.field, d.logged, d.replayed
+        ))),
+    }
+}
