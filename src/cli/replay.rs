@@ -23,11 +23,11 @@ pub struct ReplayArgs {
     /// with their logged wall-clock timing.
     #[arg(long, value_name = "IFACE", conflicts_with = "verify")]
     pub can: Option<String>,
-    /// Speed-up of the replay: the logged intervals are divided by it.
-    #[arg(long, value_name = "R", default_value_t = 1.0, requires = "can")]
-    pub rate: f64,
+    /// Speed-up of the replay: the logged intervals are divided by it [default: 1.0].
+    #[arg(long, value_name = "R", conflicts_with = "verify")]
+    pub rate: Option<f64>,
     /// Start over after the last frame, until SIGINT or SIGTERM.
-    #[arg(long = "loop", requires = "can")]
+    #[arg(long = "loop", conflicts_with = "verify")]
     pub repeat: bool,
     /// Run the model again from the log's configuration, scenario and commands, and compare
     /// its state channels with the logged ones byte for byte; exit 1 at a difference.
@@ -47,17 +47,18 @@ pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
 }
 
 fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
-    if !(args.rate.is_finite() && args.rate > 0.0) {
+    let rate = args.rate.unwrap_or(1.0);
+    if !(rate.is_finite() && rate > 0.0) {
         return Err(CliError::Usage {
             option: "--rate",
-            reason: format!("{} is not a positive number", args.rate),
+            reason: format!("{rate} is not a positive number"),
         });
     }
     let schedule = Schedule::from_log(&args.log)?;
     let stop = StopFlag::register()
         .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
     let settings = Settings {
-        rate: args.rate,
+        rate,
         repeat: args.repeat,
     };
     let runtime = tokio::runtime::Builder::new_current_thread()
