@@ -291,7 +291,7 @@ fn parse_frame(text: &str) -> Result<Parsed, LineError> {
             char::from(c)
         )));
     }
-    if digits.len() % 2 != 0 {
+    if !digits.len().is_multiple_of(2) {
         return Err(data_error(format!(
             "have an odd number of hex digits ({})",
             digits.len()
