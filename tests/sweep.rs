@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::run;
-use touchdown::sweep::rng::SplitMix64;
+use touchdown::rng::SplitMix64;
 use touchdown::sweep::{Sweep, SweepError};
 
 /// A plan file in `dir` named `name.toml`.

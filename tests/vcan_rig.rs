@@ -117,9 +117,11 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
             "no-shutdown",
             &["shutdown_within_ms", "shutdown_reason", "drop_detected"],
         ),
+        // 1 s of wall clock: the guest runs at 0.03-0.15x real time, so the in-process test's
+        // 20 ms would be under 5 ms of simulated time here; 1 s is 30 ms or more.
         (
             "power-loss.toml",
-            "late-shutdown:20",
+            "late-shutdown:1000",
             &["shutdown_within_ms"],
         ),
         ("amplifier-trip.toml", "none", &[]),
