@@ -76,6 +76,10 @@ def main():
             samples.append((time.monotonic(), rss_kib(emu.pid), rss_kib(ctrl.pid)))
         time.sleep(0.25)
     emu_out, emu_err = emu.communicate()
+    with open(os.path.join(a.out, "rss.csv"), "w") as f:
+        f.write("wall_s,emulator_rss_kib,controller_rss_kib\n")
+        for t, e, c in samples:
+            f.write(f"{t - started:.2f},{e},{c}\n")
     ctrl.send_signal(signal.SIGTERM)
     ctrl_out, ctrl_err = ctrl.communicate(timeout=60)
     wall_s = time.monotonic() - started

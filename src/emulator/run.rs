@@ -248,6 +248,7 @@ pub fn run(
 ) -> Result<RunReport, RunError> {
     let (commands_tx, commands) = bounded::<Command>(COMMAND_QUEUE);
     let emulator = Emulator::new(config, scenario)?;
+    crate::rt::thread::fix_malloc_thresholds();
     let stop = StopFlag::register().map_err(|cause| RunError::Os {
         what: "installing the SIGINT/SIGTERM handlers",
         cause,

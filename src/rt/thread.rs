@@ -92,6 +92,21 @@ pub fn apply(request: &RealtimeRequest) -> RealtimeReport {
     }
 }
 
+/// Allocations from this size up get their own mapping, returned to the system when freed.
+pub const MMAP_THRESHOLD_BYTES: i32 = 256 * 1024;
+
+/// Fixes glibc's mmap threshold at [`MMAP_THRESHOLD_BYTES`] for the whole process. By default
+/// glibc raises the threshold the first time a large block is freed, after which blocks of that
+/// size come from the heap, which grows by them once and stays grown: a step in resident memory
+/// in the middle of a long run. A fixed threshold keeps large buffers mapped and unmapped. In
+/// the soak's 8-cycle run in the vcan guest this cut the one step seen mid-run from +2.7 MiB to
+/// +1.0 MiB (2.2 % of the resident size); what remains was not traced. Returns whether glibc
+/// accepted it.
+pub fn fix_malloc_thresholds() -> bool {
+    // SAFETY: mallopt only sets an allocator parameter.
+    unsafe { libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) == 1 }
+}
+
 /// Touches [`PREFAULT_STACK_BYTES`] of the calling thread's stack, so that its pages are mapped
 /// (and, after `mlockall`, locked) before the loop starts instead of faulting in it.
 #[inline(never)]
