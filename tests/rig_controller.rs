@@ -158,3 +158,28 @@ fn scenario_passes_with_the_supervisor_and_fails_with_its_faults() {
         .collect();
     assert_eq!(failed, ["shutdown_within_ms"], "{late:#?}");
 }
+
+#[test]
+fn feedback_silence_trips_the_watchdog_but_a_stall_of_the_whole_process_does_not() {
+    let periods = Periods::default();
+    let mut s = Supervisor::new(20_000.0, periods, Fault::None);
+    s.on_feedback(&feedback(0.0, true, false));
+    // Stalled: no tick ran for 50 ms, then one; the feedback arrives with it.
+    assert_eq!(s.poll(0.05).shutdown, None);
+    s.on_feedback(&feedback(0.05, true, false));
+    // Silent: ticks every millisecond, no feedback; after the 20 ms timeout, a shutdown for a
+    // fault.
+    let mut at = None;
+    for k in 1..=40 {
+        let t = 0.05 + f64::from(k) * periods.poll_s;
+        if let Some(reason) = s.poll(t).shutdown {
+            at = Some((t, reason));
+            break;
+        }
+    }
+    let (t, reason) = at.expect("the watchdog trips");
+    assert_eq!(reason, ShutdownReason::Fault);
+    // 20 ms after the last feedback, to the millisecond tick.
+    assert!((0.0695..0.0715).contains(&t), "{t}");
+    assert_eq!(s.drops()[0].cause, DropCause::FeedbackLost);
+}

@@ -129,6 +129,8 @@ pub struct Periods {
     pub heartbeat_s: f64,
     /// Feedback silence after which it shuts down for a fault.
     pub feedback_timeout_s: f64,
+    /// Period of [`Supervisor::poll`], its own tick.
+    pub poll_s: f64,
 }
 
 impl Default for Periods {
@@ -139,6 +141,7 @@ impl Default for Periods {
             command_s: 0.01,
             heartbeat_s: 0.1,
             feedback_timeout_s: 0.02,
+            poll_s: 0.001,
         }
     }
 }
@@ -157,6 +160,9 @@ pub struct Supervisor {
     pending_shutdown: Option<(f64, ShutdownReason)>,
     was_power_good: bool,
     last_feedback_s: Option<f64>,
+    /// Its own ticks since the last feedback: the silence counts only while it runs, so a
+    /// stall of the whole process (a VM descheduled) is not taken for a silent bus.
+    polls_since_feedback: u32,
     /// The rotor has been seen levitated (no contact for [`ARM_AFTER_S`]) since levitation was
     /// last commanded: only then is a touchdown unexpected.
     armed: bool,
@@ -185,6 +191,7 @@ impl Supervisor {
             pending_shutdown: None,
             was_power_good: true,
             last_feedback_s: None,
+            polls_since_feedback: 0,
             armed: false,
             clear_since_s: None,
             drops: Vec::new(),
@@ -207,6 +214,7 @@ impl Supervisor {
             self.state = SupervisorState::Levitating;
         }
         self.last_feedback_s = Some(fb.time_s);
+        self.polls_since_feedback = 0;
         let mut out = Outgoing::default();
         if self.was_power_good && !fb.power_good {
             out.command = Some(self.shut_down(fb.time_s, DropCause::PowerLoss));
@@ -248,7 +256,7 @@ impl Supervisor {
         if self.state == SupervisorState::ShuttingDown && fb.speed_rpm < 1.0 {
             self.state = SupervisorState::Stopped;
         }
-        let due = self.poll(fb.time_s);
+        let due = self.due(fb.time_s);
         Outgoing {
             command: out.command.or(due.command),
             shutdown: due.shutdown,
@@ -286,16 +294,26 @@ impl Supervisor {
         self.command
     }
 
-    /// What is due at `now_s` without new feedback (periodic messages, a delayed shutdown).
+    /// Its tick, every [`Periods::poll_s`]: the feedback watchdog, then what is due at `now_s`
+    /// (periodic messages, a delayed shutdown). The feedback counts as lost after
+    /// `feedback_timeout_s` without any, of which it ran at least half.
     pub fn poll(&mut self, now_s: f64) -> Outgoing {
-        let mut out = Outgoing::default();
-        if self.state == SupervisorState::Levitating
-            && self
-                .last_feedback_s
-                .is_some_and(|t| now_s - t > self.periods.feedback_timeout_s)
-        {
-            out.command = Some(self.shut_down(now_s, DropCause::FeedbackLost));
+        self.polls_since_feedback = self.polls_since_feedback.saturating_add(1);
+        let timeout_s = self.periods.feedback_timeout_s;
+        let silent = self.last_feedback_s.is_some_and(|t| now_s - t > timeout_s)
+            && f64::from(self.polls_since_feedback) * self.periods.poll_s >= 0.5 * timeout_s;
+        let lost = (self.state == SupervisorState::Levitating && silent)
+            .then(|| self.shut_down(now_s, DropCause::FeedbackLost));
+        let due = self.due(now_s);
+        Outgoing {
+            command: lost.or(due.command),
+            ..due
         }
+    }
+
+    /// What is due at `now_s`: periodic messages, a delayed shutdown.
+    fn due(&mut self, now_s: f64) -> Outgoing {
+        let mut out = Outgoing::default();
         if let Some((at, reason)) = self.pending_shutdown
             && now_s >= at
         {
