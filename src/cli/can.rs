@@ -185,9 +185,13 @@ fn below(rng: &mut SplitMix64, n: u64) -> u64 {
 }
 
 /// One malformed frame and its kind.
-fn malformed(protocol: &Protocol, rng: &mut SplitMix64, counts: &mut TrafficCounts) -> Frame {
+fn malformed(
+    protocol: &Protocol,
+    ids: &[u16],
+    rng: &mut SplitMix64,
+    counts: &mut TrafficCounts,
+) -> Frame {
     let mut data = rng.next_u64().to_le_bytes();
-    let ids: Vec<u16> = protocol.messages().iter().map(|m| m.id).collect();
     let pick = ids[below(rng, ids.len() as u64) as usize];
     match below(rng, 5) {
         0 => loop {
@@ -258,9 +262,10 @@ pub fn run_can_traffic(args: &CanTrafficArgs) -> Result<(), CliError> {
             .open()
             .map_err(|e| CliError::Failed(e.to_string()))?;
         let mut rng = SplitMix64::new(args.seed);
+        let ids: Vec<u16> = protocol.messages().iter().map(|m| m.id).collect();
         let mut counts = TrafficCounts::default();
         for i in 0..args.frames {
-            let frame = malformed(&protocol, &mut rng, &mut counts);
+            let frame = malformed(&protocol, &ids, &mut rng, &mut counts);
             if link.send(&frame).await.is_err() {
                 counts.send_errors += 1;
             }

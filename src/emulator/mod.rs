@@ -377,27 +377,20 @@ impl Emulator {
             });
         }
         self.power_good = self.out.power_good;
-        self.track_drop();
         self.observe(outbox);
         self.fill_sample();
+        self.track_drop();
         Ok(())
     }
 
-    /// The current drop's touchdown, peak force and re-levitation.
+    /// The current drop's touchdown, peak force and re-levitation, from the step's sample.
     fn track_drop(&mut self) {
-        let t = self.state.time_s;
-        let Some(d) = self.drops.last_mut() else {
+        let s = &self.sample;
+        let Some(d) = self.drops.last_mut().filter(|d| d.relevitated_s.is_none()) else {
             return;
         };
-        let force = self
-            .out
-            .bearings
-            .iter()
-            .map(|b| b.contact_force_n)
-            .fold(0.0, f64::max);
-        if d.relevitated_s.is_some() {
-            return;
-        }
+        let t = s.sim_time_s;
+        let force = s.contact_force_n.iter().copied().fold(0.0, f64::max);
         d.max_contact_force_n = d.max_contact_force_n.max(force);
         if force > 0.0 && d.touchdown_s.is_none() {
             d.touchdown_s = Some(t);
@@ -407,10 +400,9 @@ impl Emulator {
             && self.out.power_good
             && self.inputs.amplifiers_enabled
             && self.inputs.levitation_enabled
-            && (0..BEARINGS).all(|b| {
-                let j = self.model.journal_xy_m(&self.state, b);
-                j[0].hypot(j[1]) < 0.5 * self.model.clearance_m()
-            })
+            && s.orbit_radius_m
+                .iter()
+                .all(|&r| r < 0.5 * self.model.clearance_m())
         {
             d.relevitated_s = Some(t);
         }
