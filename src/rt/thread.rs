@@ -99,7 +99,7 @@ pub const MMAP_THRESHOLD_BYTES: i32 = 256 * 1024;
 /// glibc raises the threshold the first time a large block is freed, after which blocks of that
 /// size come from the heap, which grows by them once and stays grown: a step in resident memory
 /// in the middle of a long run. A fixed threshold keeps large buffers mapped and unmapped. In
-/// the soak's 8-cycle run in the vcan guest this cut the one step seen mid-run from +2.7 MiB to
+/// the soak's 8-cycle run in the vcan guest this cut the one step seen mid-run from +2.6 MiB to
 /// +1.0 MiB (2.2 % of the resident size); what remains was not traced. Returns whether glibc
 /// accepted it.
 pub fn fix_malloc_thresholds() -> bool {
