@@ -7,7 +7,8 @@ re-levitation and spin-up: configs/scenarios/soak-cycle.toml), then the checks:
   every shutdown request within the scenario's 5 ms of power-good falling (simulated time);
 - 0 frames lost: per-message counts equal at both ends, no rolling-counter jumps;
 - the MCAP log valid to the Python `mcap` reader, its /can channels as long as the counts;
-- resident memory of both processes flat after the first cycle (growth < 5 %);
+- no memory leak in either process: peak anonymous memory of the second half of the cycles
+  within 2 % of that of cycles 2 to N/2;
 - both processes exit cleanly (no panic).
 
 Prints the figures and writes a JUnit XML verdict; exits 1 if a check fails.
@@ -26,15 +27,18 @@ import xml.sax.saxutils as sax
 from mcap.reader import make_reader
 
 
-def rss_kib(pid):
+def memory_kib(pid):
+    """(VmRSS, RssAnon, RssFile) of a process in KiB, from /proc/PID/status; None if gone."""
+    fields = {}
     try:
         with open(f"/proc/{pid}/status") as f:
             for line in f:
-                if line.startswith("VmRSS:"):
-                    return int(line.split()[1])
+                key, _, value = line.partition(":")
+                if key in ("VmRSS", "RssAnon", "RssFile"):
+                    fields[key] = int(value.split()[0])
     except OSError:
         return None
-    return None
+    return (fields.get("VmRSS"), fields.get("RssAnon"), fields.get("RssFile"))
 
 
 def has_thread(pid, name):
@@ -73,13 +77,15 @@ def main():
     samples = []
     while emu.poll() is None:
         if has_thread(emu.pid, "touchdown-can"):
-            samples.append((time.monotonic(), rss_kib(emu.pid), rss_kib(ctrl.pid)))
+            samples.append((time.monotonic(), memory_kib(emu.pid), memory_kib(ctrl.pid)))
         time.sleep(0.25)
     emu_out, emu_err = emu.communicate()
     with open(os.path.join(a.out, "rss.csv"), "w") as f:
-        f.write("wall_s,emulator_rss_kib,controller_rss_kib\n")
+        f.write("wall_s,emulator_rss_kib,emulator_anon_kib,emulator_file_kib,"
+                "controller_rss_kib,controller_anon_kib,controller_file_kib\n")
         for t, e, c in samples:
-            f.write(f"{t - started:.2f},{e},{c}\n")
+            if e and c:
+                f.write(f"{t - started:.2f},{','.join(map(str, e + c))}\n")
     ctrl.send_signal(signal.SIGTERM)
     ctrl_out, ctrl_err = ctrl.communicate(timeout=60)
     wall_s = time.monotonic() - started
@@ -153,19 +159,33 @@ def main():
                "drops_detected": len(cdrops), "drops_emulated": len(drops),
                "max_shutdown_latency_ms": round(max(latencies), 3) if latencies else None,
                "real_time_factor": round(r["timing"]["real_time_factor"], 3)}
-    if len(samples) >= 4:
+    # A leak grows with every cycle; a buffer reaching a new high-water mark in a burst (the
+    # emulated guest stalls at times) steps once and stays. So the check compares the peak
+    # anonymous memory (heap and stacks; file pages are the binary paging in) of the second
+    # half of the cycles with that of cycles 2 to N/2: a leak of L KiB per cycle shows as about
+    # L * N/2 there, a one-off step in the first half not at all.
+    if len(samples) >= 2 * a.cycles and a.cycles >= 4:
         t0, t1 = samples[0][0], samples[-1][0]
-        after_first = [s for s in samples if s[0] >= t0 + (t1 - t0) / a.cycles]
+        per_cycle = (t1 - t0) / a.cycles
         for i, who in ((1, "emulator"), (2, "controller")):
-            base = after_first[0][i]
-            peak = max(s[i] for s in after_first)
-            growth = (peak - base) / base * 100.0
-            figures[f"{who}_rss_kib_after_cycle_1"] = base
-            figures[f"{who}_rss_kib_max"] = peak
-            check(f"{who}_memory_flat", growth < 5.0,
-                  f"{base} KiB after the first cycle, at most {peak} KiB ({growth:+.2f} %)")
+            def peak(first, last):
+                return max((m[i][1] for m in samples
+                            if m[i] and t0 + first * per_cycle <= m[0] < t0 + last * per_cycle),
+                           default=None)
+            half = a.cycles // 2
+            warm, late = peak(1, half), peak(half, a.cycles + 1)
+            if warm is None or late is None:
+                check(f"{who}_memory_sampled", False, "a half of the run has no memory sample")
+                continue
+            growth = (late - warm) / warm * 100.0
+            figures[f"{who}_anon_kib_cycles_2_to_{half}"] = warm
+            figures[f"{who}_anon_kib_last_{a.cycles - half}_cycles"] = late
+            figures[f"{who}_rss_kib_max"] = max(m[i][0] for m in samples if m[i])
+            check(f"{who}_memory_flat", growth < 2.0,
+                  f"anonymous memory peaked at {warm} KiB in cycles 2-{half}, {late} KiB in "
+                  f"cycles {half + 1}-{a.cycles} ({growth:+.2f} %, limit +2 %)")
     else:
-        check("memory_sampled", False, f"only {len(samples)} memory samples")
+        check("memory_sampled", False, f"only {len(samples)} memory samples for {a.cycles} cycles")
     return finish(a, checks, figures)
 
 
