@@ -55,6 +55,7 @@ fn a_bus_that_goes_down_is_reopened_while_samples_keep_coming() {
         commands: commands_tx,
         log: None,
         overruns: Arc::new(AtomicU64::new(0)),
+        fatigue: None,
     };
     let settings = BridgeSettings {
         backoff_initial: Duration::from_millis(10),
@@ -145,6 +146,7 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
         commands: commands_tx,
         log: None,
         overruns: Arc::new(AtomicU64::new(0)),
+        fatigue: None,
     };
     let settings = BridgeSettings::default();
     // What the frames are, by the protocol's own decoder: the oracle for the bridge's counts.

@@ -205,3 +205,84 @@ fn altered_log_diverges_where_it_was_altered(log: &Path, altered: &Path) {
         "every message before it matched"
     );
 }
+
+/// Three drop cycles in real time with the reference controller: each touchdown's inner-race
+/// damage (eq. 52-58, counted off the solver thread) reaches the controller in `EMU_AB_DAMAGE`
+/// to the DBC's resolution, and `EMU_AB_HEALTH.DropsToFailure` after the last one is the life
+/// left, (1 − the run's damage) / that drop's damage.
+#[test]
+fn each_drops_damage_reaches_the_controller_and_the_life_left_follows() {
+    use touchdown::can::{Message, Protocol};
+    use touchdown::log::can_frames::read_can_records;
+    use touchdown::rt::sample::CanDirection;
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let log = dir.path().join("cycles.mcap");
+    let config = MachineConfig::paper().expect("paper machine");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/scenarios/soak-cycle.toml");
+    let scenario = Scenario::load_or_default(Some(&path))
+        .expect("scenario")
+        .repeated(3);
+    let options = RunOptions {
+        virtual_time: false,
+        log_path: log.clone(),
+        meta: RunMeta {
+            config_toml: toml::to_string(&config).expect("config TOML"),
+            scenario_toml: toml::to_string(&scenario).expect("scenario TOML"),
+            attachments: Vec::new(),
+            rate_hz: config.rt.rate_hz,
+            virtual_time: false,
+            command_line: "tests/bus_scenarios.rs".into(),
+            can_bus: Some("loopback".into()),
+        },
+        publish: false,
+        can: Some(CanBus::Loopback {
+            controller: Some(Fault::None),
+        }),
+    };
+    let report = run(&config, &scenario, &options).expect("run");
+    let fatigue = &report.fatigue;
+    println!("{}", serde_json::to_string(fatigue).expect("JSON"));
+    assert_eq!(fatigue.error, None);
+    assert_eq!(fatigue.steps_lost, 0);
+    assert_eq!(fatigue.touchdowns.len(), 3, "{fatigue:#?}");
+    let sum: f64 = fatigue.touchdowns.iter().map(|t| t.damage).sum();
+    assert!((fatigue.total_damage - sum).abs() <= 1e-12 * sum);
+    let ctrl = report.controller.as_ref().expect("controller report");
+    assert_eq!(ctrl.drops.len(), 3, "{:#?}", ctrl.drops);
+    for (i, t) in fatigue.touchdowns.iter().enumerate() {
+        assert!(t.relevitated && t.damage > 0.0, "{t:?}");
+        assert_eq!(
+            t.drops_to_failure.expect("a life"),
+            1.0 / t.damage,
+            "eq. 58"
+        );
+        let drop = &report.drop.drops[i];
+        assert_eq!(drop.damage, Some(t.damage), "drop {i}");
+        assert!(t.start_s >= drop.power_good_lost_s, "{t:?} {drop:?}");
+        // DropDamage: 32 bits at 1e-9.
+        let seen = ctrl.drops[i].damage.expect("damage on CAN");
+        assert!(
+            (seen - t.damage).abs() <= 1e-9,
+            "drop {i}: CAN {seen}, emulator {}",
+            t.damage
+        );
+    }
+    let protocol = Protocol::embedded().expect("DBC");
+    let last = fatigue.touchdowns.last().expect("touchdown");
+    let after_last: Vec<u64> = read_can_records(&log)
+        .expect("CAN records")
+        .iter()
+        .filter(|r| r.direction == CanDirection::Tx && r.sim_time_s > last.end_s + 0.01)
+        .filter_map(|r| match protocol.decode(&r.frame).map(|d| d.message) {
+            Ok(Message::EmuAbHealth(h)) => Some(h.drops_to_failure),
+            _ => None,
+        })
+        .collect();
+    let expected = ((1.0 - fatigue.total_damage) / last.damage)
+        .floor()
+        .min(65535.0) as u64;
+    println!("drops to failure on CAN after the last drop: {after_last:?}, expected {expected}");
+    assert!(!after_last.is_empty());
+    assert!(after_last.iter().all(|&n| n == expected), "{after_last:?}");
+}

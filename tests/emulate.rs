@@ -275,10 +275,46 @@ fn wait_for_growth(path: &Path, limit: Duration) {
     }
 }
 
+/// The inner-race life in drops (eq. 58) of both models within the factor 1.6 that the force
+/// tolerance allows (life ∝ Q^(-m/3), m = 10: 1.15^(10/3) = 1.59).
+fn assert_lives_agree(case: &serde_json::Value) {
+    let life = |model: &str| {
+        case[model]["drops_to_failure"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{model}: no life in {case}"))
+    };
+    let (hf, reduced) = (life("high_fidelity"), life("reduced"));
+    println!(
+        "{}: drops to failure, high fidelity {hf:.3}, reduced {reduced:.3}",
+        case["label"]
+    );
+    assert!(hf > 0.0 && reduced > 0.0);
+    let ratio = reduced / hf;
+    assert!(
+        (1.0 / 1.6..=1.6).contains(&ratio),
+        "life ratio {ratio}: {case}"
+    );
+}
+
+/// The paper's fixed outer race (section 8): a backward whirl and a life of a few drops, which
+/// the reduced model's fatigue count (quasi-static balls, substeps) must reproduce.
+#[test]
+fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_fixed_support() {
+    let out = common::run(&["validate-reduced", "--cases", "fixed", "--json"]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    let r = json(&out.stdout);
+    let case = &r["cases"][0];
+    assert_eq!(case["label"], "fixed");
+    assert_eq!(case["high_fidelity"]["backward_whirl"], true);
+    assert_eq!(case["reduced"]["backward_whirl"], true);
+    assert_lives_agree(case);
+}
+
 /// The reduced model against the high-fidelity drop on the paper's soft-support case (section 8:
 /// outer race on the 1e8 N/m squirrel cage, 0.3 mm gap, 20,000 rpm, the default 1 s drop): the
-/// peak contact force within 15%, the largest penetration within 10% and the same backward-whirl
-/// verdict (the agreement the real-time model is held to).
+/// peak contact force within 15%, the largest penetration within 10%, the life in drops within
+/// a factor 1.6 and the same backward-whirl verdict (the agreement the real-time model is held
+/// to).
 #[test]
 fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_soft_support() {
     let out = common::run(&["validate-reduced", "--cases", "soft", "--json"]);
@@ -296,6 +332,7 @@ fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_soft_support() {
         case["high_fidelity"]["backward_whirl"],
         case["reduced"]["backward_whirl"]
     );
+    assert_lives_agree(case);
     assert_eq!(case["pass"], true);
     // Both models see the journal land after its free fall through the gap, √(2c/g) = 7.8 ms.
     for model in ["high_fidelity", "reduced"] {

@@ -23,10 +23,12 @@ use serde::Serialize;
 
 use super::transport::{DRAIN_MAX_FRAMES, Link, Transport};
 use super::{
-    Bearing, CounterCheck, CounterTracker, CtrlCmd, DecodeError, EmuAbHealth, EmuHeartbeat, EmuPos,
-    EmuPower, EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind, Protocol,
+    Bearing, CounterCheck, CounterTracker, CtrlCmd, DecodeError, EmuAbDamage, EmuAbHealth,
+    EmuHeartbeat, EmuPos, EmuPower, EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind,
+    Protocol,
 };
 use crate::emulator::Command;
+use crate::emulator::fatigue::FatigueUpdate;
 use crate::rt::sample::{CanDirection, CanRecord, Event, EventKind, LogRecord, StateSample, flags};
 
 /// How often the bridge looks at the solver's queue (tokio's timer resolution).
@@ -66,6 +68,8 @@ pub struct BridgeChannels {
     pub log: Option<Sender<LogRecord>>,
     /// The solver's overrun count so far, for `EMU_HEARTBEAT`.
     pub overruns: Arc<AtomicU64>,
+    /// The fatigue count's damage updates, for `EMU_AB_DAMAGE` and `EMU_AB_HEALTH`.
+    pub fatigue: Option<Receiver<FatigueUpdate>>,
 }
 
 /// Frames the bridge could not use, by reason.
@@ -230,8 +234,13 @@ struct Bridge<'a> {
     report: BridgeReport,
     tracker: CounterTracker,
     tx_counters: [u8; MessageKind::ALL.len()],
-    slow: [Cadence; 3],
+    slow: [Cadence; 4],
     latest: Option<StateSample>,
+    /// The open touchdown's latest damage update, or a closed one's final damage until it is
+    /// sent (with the next feedback); `None` between touchdowns.
+    damage: Option<FatigueUpdate>,
+    /// Drops like the latest touchdown left to the bearing (`EMU_AB_HEALTH`).
+    drops_left: Option<f64>,
     last_cmd: Option<CtrlCmd>,
     /// When the last heartbeat arrived (for the timeout; injected losses included).
     last_heartbeat_s: Option<f64>,
@@ -283,9 +292,12 @@ impl<'a> Bridge<'a> {
             slow: [
                 period(MessageKind::EmuSpeed),
                 period(MessageKind::EmuAbHealth),
+                period(MessageKind::EmuAbDamage),
                 period(MessageKind::EmuHeartbeat),
             ],
             latest: None,
+            damage: None,
+            drops_left: None,
             last_cmd: None,
             last_heartbeat_s: None,
             gap_from_s: None,
@@ -417,6 +429,12 @@ impl<'a> Bridge<'a> {
     /// Takes the solver's samples; queues the feedback that is due. `false` once the solver
     /// has ended and the queue is empty.
     fn take_feedback(&mut self, link_up: bool) -> bool {
+        if let Some(rx) = &self.channels.fatigue {
+            while let Ok(update) = rx.try_recv() {
+                self.drops_left = update.drops_left.or(self.drops_left);
+                self.damage = Some(update);
+            }
+        }
         loop {
             match self.channels.feedback.try_recv() {
                 Ok(sample) => self.on_sample(&sample, link_up),
@@ -498,18 +516,34 @@ impl<'a> Bridge<'a> {
         }));
         let now = s.sim_time_s;
         for i in 0..self.slow.len() {
-            if !self.slow[i].due(now) {
+            let kind = self.slow[i].kind;
+            let damage = self.damage.filter(|_| kind == MessageKind::EmuAbDamage);
+            if kind == MessageKind::EmuAbDamage {
+                // At its cycle time while a touchdown is open, at once when it closes; then
+                // silent, so that the next drop's damage starts afresh.
+                let Some(d) = damage else { continue };
+                if d.closed {
+                    self.damage = None;
+                } else if !self.slow[i].due(now) {
+                    continue;
+                }
+            } else if !self.slow[i].due(now) {
                 continue;
             }
-            let message = match self.slow[i].kind {
+            let message = match kind {
                 MessageKind::EmuSpeed => Message::EmuSpeed(EmuSpeed {
                     speed_rpm: s.spin_speed_rad_s * 30.0 / std::f64::consts::PI,
                 }),
                 MessageKind::EmuAbHealth => Message::EmuAbHealth(EmuAbHealth {
                     ball_temp_a_c: self.settings.ambient_c + s.ball_temperature_rise_c[0],
                     ball_temp_b_c: self.settings.ambient_c + s.ball_temperature_rise_c[1],
-                    // The real-time model does not count fatigue: 0 is "unknown" in the DBC.
-                    drops_to_failure: 0,
+                    // 0 is "unknown" in the DBC: before the first damage.
+                    drops_to_failure: self
+                        .drops_left
+                        .map_or(0, |n| n.floor().clamp(0.0, 65535.0) as u64),
+                }),
+                MessageKind::EmuAbDamage => Message::EmuAbDamage(EmuAbDamage {
+                    drop_damage_fraction: damage.map_or(0.0, |d| d.damage),
                 }),
                 _ => Message::EmuHeartbeat(EmuHeartbeat {
                     state: emu_state(s, self.heartbeat_lost),

@@ -443,6 +443,7 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
         commands: commands_tx,
         log: log_tx,
         overruns: Arc::new(AtomicU64::new(0)),
+        fatigue: None,
     };
     let done = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let peer_sent = Arc::new(std::sync::atomic::AtomicBool::new(false));

@@ -18,6 +18,10 @@ use crate::sim::reduced::{ReducedRun, drop_summary};
 pub const FORCE_TOLERANCE: f64 = 0.15;
 /// Largest penetration: reduced within this fraction.
 pub const PENETRATION_TOLERANCE: f64 = 0.10;
+/// Inner-race life in drops (eq. 58): reduced within this factor either way. Life goes as
+/// Δτ^-m with Δτ ∝ Q^(1/3) (eq. 52-55; m = 10 for [`crate::model::fatigue::SnCurve::AISI_52100_SHEAR`]),
+/// so the force tolerance allows 1.15^(10/3) = 1.59.
+pub const LIFE_FACTOR: f64 = 1.6;
 
 /// The damper clearances of the sweep (the paper's sections 9-10), in mm.
 const CLEARANCES_MM: [f64; 4] = [0.127, 0.1905, 0.254, 0.381];
@@ -75,6 +79,9 @@ struct Comparison {
     /// (reduced − high fidelity) / high fidelity.
     contact_force_error: f64,
     penetration_error: f64,
+    /// Reduced over high-fidelity drops to failure (1 when neither is damaged, null when only
+    /// one is).
+    life_ratio: Option<f64>,
     same_whirl_verdict: bool,
     pass: bool,
     reduced_steps: u64,
@@ -90,6 +97,8 @@ struct Figures {
     backward_whirl: bool,
     whirl_ratio: f64,
     first_contact_s: Option<f64>,
+    /// Inner-race life in drops like this one (eq. 58), the weaker race's.
+    drops_to_failure: Option<f64>,
 }
 
 impl From<&DropSummary> for Figures {
@@ -100,6 +109,7 @@ impl From<&DropSummary> for Figures {
             backward_whirl: s.backward_whirl,
             whirl_ratio: s.whirl_ratio,
             first_contact_s: s.first_contact_s.iter().flatten().copied().reduce(f64::min),
+            drops_to_failure: s.drops_to_failure,
         }
     }
 }
@@ -168,15 +178,23 @@ fn run_case(
     let contact_force_error = error(reduced.max_contact_force_n, hf.max_contact_force_n);
     let penetration_error = error(reduced.max_penetration_um, hf.max_penetration_um);
     let same_whirl_verdict = reduced.backward_whirl == hf.backward_whirl;
+    let life_ratio = match (reduced.drops_to_failure, hf.drops_to_failure) {
+        (Some(r), Some(h)) => Some(r / h),
+        (None, None) => Some(1.0),
+        _ => None,
+    };
+    let life_agrees = life_ratio.is_some_and(|r| (1.0 / LIFE_FACTOR..=LIFE_FACTOR).contains(&r));
     Ok(Comparison {
         case: case.clone(),
         high_fidelity: Figures::from(&hf),
         reduced: Figures::from(&reduced),
         contact_force_error,
         penetration_error,
+        life_ratio,
         same_whirl_verdict,
         pass: contact_force_error.abs() <= FORCE_TOLERANCE
             && penetration_error.abs() <= PENETRATION_TOLERANCE
+            && life_agrees
             && same_whirl_verdict,
         reduced_steps: run.steps,
         reduced_substeps: run.substeps,
@@ -227,6 +245,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             duration_s: f64,
             force_tolerance: f64,
             penetration_tolerance: f64,
+            life_factor: f64,
             pass: bool,
             cases: &'a [Comparison],
         }
@@ -235,6 +254,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             duration_s: drop.duration_s,
             force_tolerance: FORCE_TOLERANCE,
             penetration_tolerance: PENETRATION_TOLERANCE,
+            life_factor: LIFE_FACTOR,
             pass,
             cases: &done,
         };
@@ -246,7 +266,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
         let mut t = String::new();
         let _ = writeln!(
             t,
-            "reduced model against the high-fidelity drop: {}, {:.2} s drops (tolerances: force {:.0}%, penetration {:.0}%, same whirl verdict)\n",
+            "reduced model against the high-fidelity drop: {}, {:.2} s drops (tolerances: force {:.0}%, penetration {:.0}%, life in drops within a factor {LIFE_FACTOR}, same whirl verdict)\n",
             config.name,
             drop.duration_s,
             FORCE_TOLERANCE * 100.0,
@@ -254,14 +274,15 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
         );
         let _ = writeln!(
             t,
-            "| case | support | peak force HF / reduced (N) | error | penetration HF / reduced (um) | error | backward whirl HF / reduced | verdict |"
+            "| case | support | peak force HF / reduced (N) | error | penetration HF / reduced (um) | error | drops to failure HF / reduced | backward whirl HF / reduced | verdict |"
         );
-        let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(t, "|---|---|---|---|---|---|---|---|---|");
         for c in &done {
             let yes = |b: bool| if b { "yes" } else { "no" };
+            let life = |d: Option<f64>| d.map_or("none".to_string(), |d| format!("{d:.3e}"));
             let _ = writeln!(
                 t,
-                "| {} | {} | {:.0} / {:.0} | {:+.1}% | {:.1} / {:.1} | {:+.1}% | {} / {} | {} |",
+                "| {} | {} | {:.0} / {:.0} | {:+.1}% | {:.1} / {:.1} | {:+.1}% | {} / {} | {} / {} | {} |",
                 c.case.label,
                 support_name(c.case.support),
                 c.high_fidelity.max_contact_force_n,
@@ -270,6 +291,8 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
                 c.high_fidelity.max_penetration_um,
                 c.reduced.max_penetration_um,
                 c.penetration_error * 100.0,
+                life(c.high_fidelity.drops_to_failure),
+                life(c.reduced.drops_to_failure),
                 yes(c.high_fidelity.backward_whirl),
                 yes(c.reduced.backward_whirl),
                 if c.pass { "agrees" } else { "DISAGREES" }

@@ -3,6 +3,7 @@
 //! samples). No threads, clocks or I/O here: [`Emulator::step`] is called by the fixed-step
 //! loop, and what leaves goes through the [`Outbox`] the caller provides.
 
+pub mod fatigue;
 pub mod run;
 
 use serde::Serialize;
@@ -13,6 +14,17 @@ use crate::rt::sample::{Event, EventKind, StateSample, ThermalSample, flags};
 use crate::scenario::{self, Scenario};
 use crate::sim::drop::{BearingSample, DropEvent, DropSample, WhirlTracker};
 use crate::sim::reduced::{BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel, State};
+use crate::sim::reduced_fatigue::FatigueSample;
+
+/// One step as the inner-race fatigue count sees it: the touchdown it belongs to (numbered
+/// from 0 in the run), if one is open, and the bearings' loads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FatigueStep {
+    /// The open touchdown.
+    pub touchdown: Option<u32>,
+    /// Both bearings at the step's end.
+    pub sample: FatigueSample,
+}
 
 /// A command from the controller side (the CAN bridge, a test), applied at the next step.
 /// Logged as applied (`/ctrl/commands`), so a replay can apply it at the same step.
@@ -56,6 +68,9 @@ pub struct DropRecord {
     pub relevitated_s: Option<f64>,
     /// Largest rotor–inner-race force of this drop.
     pub max_contact_force_n: f64,
+    /// Inner-race fatigue damage of its touchdown (eq. 57), once counted (the run's
+    /// [`fatigue::FatigueReport`]).
+    pub damage: Option<f64>,
 }
 
 /// The figures of the drop in a run.
@@ -145,6 +160,10 @@ pub struct Emulator {
     injections: Injections,
     /// Preallocated for every power loss of the timeline: pushing never allocates.
     drops: Vec<DropRecord>,
+    /// Touchdowns so far: each from a first contact off the bearings to re-levitation (what
+    /// the fatigue count calls a drop, power lost or not).
+    touchdowns: u32,
+    touchdown_open: bool,
     brake: bool,
     steps: u64,
 }
@@ -208,6 +227,8 @@ impl Emulator {
                     .filter(|e| e.kind == scenario::EventKind::PowerLoss)
                     .count(),
             ),
+            touchdowns: 0,
+            touchdown_open: false,
             brake: false,
             steps,
         };
@@ -380,11 +401,44 @@ impl Emulator {
         self.observe(outbox);
         self.fill_sample();
         self.track_drop();
+        self.track_touchdown();
         Ok(())
+    }
+
+    /// What the inner-race fatigue count needs of the step just taken.
+    pub fn fatigue_step(&self) -> FatigueStep {
+        FatigueStep {
+            touchdown: self.touchdown_open.then(|| self.touchdowns - 1),
+            sample: FatigueSample::of(&self.state, &self.out),
+        }
+    }
+
+    /// Levitated again after a touchdown: power good, amplifiers and levitation on, both
+    /// journals off their bearings and within half the clearance of the centre.
+    fn relevitated(&self) -> bool {
+        let s = &self.sample;
+        s.contact_force_n.iter().all(|&f| f == 0.0)
+            && self.out.power_good
+            && self.inputs.amplifiers_enabled
+            && self.inputs.levitation_enabled
+            && s.orbit_radius_m
+                .iter()
+                .all(|&r| r < 0.5 * self.model.clearance_m())
+    }
+
+    /// Opens a touchdown at the first contact off the bearings, closes it at re-levitation.
+    fn track_touchdown(&mut self) {
+        if self.touchdown_open {
+            self.touchdown_open = !self.relevitated();
+        } else if self.sample.contact_force_n.iter().any(|&f| f > 0.0) {
+            self.touchdown_open = true;
+            self.touchdowns += 1;
+        }
     }
 
     /// The current drop's touchdown, peak force and re-levitation, from the step's sample.
     fn track_drop(&mut self) {
+        let relevitated = self.relevitated();
         let s = &self.sample;
         let Some(d) = self.drops.last_mut().filter(|d| d.relevitated_s.is_none()) else {
             return;
@@ -395,15 +449,7 @@ impl Emulator {
         if force > 0.0 && d.touchdown_s.is_none() {
             d.touchdown_s = Some(t);
         }
-        if d.touchdown_s.is_some()
-            && force == 0.0
-            && self.out.power_good
-            && self.inputs.amplifiers_enabled
-            && self.inputs.levitation_enabled
-            && s.orbit_radius_m
-                .iter()
-                .all(|&r| r < 0.5 * self.model.clearance_m())
-        {
+        if d.touchdown_s.is_some() && relevitated {
             d.relevitated_s = Some(t);
         }
     }

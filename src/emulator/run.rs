@@ -18,7 +18,8 @@ use std::time::Instant;
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use serde::Serialize;
 
-use super::{Command, DropReport, Emulator, EmulatorError, Outbox};
+use super::fatigue::{FatigueOutputs, FatigueReport, FatigueUpdate, count_fatigue};
+use super::{Command, DropReport, Emulator, EmulatorError, FatigueStep, Outbox};
 use crate::can::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
 use crate::can::transport::{Loopback, SocketCan};
 use crate::can::{Protocol, ProtocolError};
@@ -35,6 +36,8 @@ use crate::rt::signal::StopFlag;
 use crate::rt::thread::{RealtimeRequest, apply as apply_realtime};
 use crate::rt::timing::Histogram;
 use crate::scenario::{Expectations, Scenario, Verdict};
+use crate::sim::reduced::ReducedError;
+use crate::sim::reduced_fatigue::ReducedFatigue;
 
 /// Capacity of the queue to the publisher thread, in samples.
 const PUBLISH_QUEUE: usize = 4096;
@@ -42,6 +45,10 @@ const PUBLISH_QUEUE: usize = 4096;
 const FEEDBACK_QUEUE: usize = 4096;
 /// Capacity of the command queue from the CAN bridge.
 const COMMAND_QUEUE: usize = 1024;
+/// Steps the fatigue count may fall behind the solver (0.4 s at 10 kHz).
+const FATIGUE_QUEUE: usize = 4096;
+/// Damage updates the bridge may fall behind.
+const FATIGUE_UPDATE_QUEUE: usize = 64;
 
 /// Errors of a run.
 #[derive(Debug, thiserror::Error)]
@@ -196,6 +203,8 @@ pub struct RunReport {
     pub controller: Option<ControllerReport>,
     /// The scenario's verdict, when it has expectations.
     pub verdict: Option<Verdict>,
+    /// Inner-race fatigue of each touchdown (eq. 52-58).
+    pub fatigue: FatigueReport,
     /// The model's error, if it stopped the run.
     pub error: Option<String>,
 }
@@ -232,6 +241,7 @@ struct SolverEnd {
     log_dropped: u64,
     publish_dropped: u64,
     feedback_dropped: u64,
+    fatigue_dropped: u64,
     error: Option<EmulatorError>,
     loop_error: Option<LoopError>,
     interrupted_by: Option<i32>,
@@ -274,6 +284,22 @@ pub fn run(
         None => None,
     };
     let (feedback_tx, feedback_rx) = bounded::<StateSample>(FEEDBACK_QUEUE);
+    let (fatigue_tx, fatigue_rx) = bounded::<FatigueStep>(FATIGUE_QUEUE);
+    let (updates_tx, updates_rx) = bounded::<FatigueUpdate>(FATIGUE_UPDATE_QUEUE);
+    let fatigue = {
+        let counter = ReducedFatigue::new(config).map_err(ReducedError::from)?;
+        let outputs = FatigueOutputs {
+            updates: options.can.is_some().then_some(updates_tx),
+            log: log_tx.clone(),
+        };
+        thread::Builder::new()
+            .name("touchdown-fatigue".into())
+            .spawn(move || count_fatigue(counter, &fatigue_rx, &outputs))
+            .map_err(|cause| RunError::Os {
+                what: "starting the fatigue thread",
+                cause,
+            })?
+    };
     let overruns = Arc::new(AtomicU64::new(0));
     let bridge = match &options.can {
         Some(bus) => {
@@ -288,6 +314,7 @@ pub fn run(
                 commands: commands_tx.clone(),
                 log: Some(log_tx.clone()),
                 overruns: Arc::clone(&overruns),
+                fatigue: Some(updates_rx),
             };
             let speed_rpm = scenario
                 .initial_speed_rpm
@@ -344,6 +371,7 @@ pub fn run(
                         log: log_tx,
                         publish: pub_tx,
                         feedback,
+                        fatigue: fatigue_tx,
                         commands,
                         overruns: solver_overruns,
                     },
@@ -358,6 +386,7 @@ pub fn run(
                         log: log_tx,
                         publish: pub_tx,
                         feedback,
+                        fatigue: fatigue_tx,
                         commands,
                         overruns: solver_overruns,
                     },
@@ -372,6 +401,10 @@ pub fn run(
             cause,
         })?;
     let end = solver.join().map_err(|_| RunError::Panicked("solver"))?;
+    let mut fatigue = fatigue
+        .join()
+        .map_err(|_| RunError::Panicked("fatigue count"))?;
+    fatigue.steps_lost = end.fatigue_dropped;
     let (can, controller) = match bridge {
         Some(h) => {
             let (mut b, c) = h.join().map_err(|_| RunError::Panicked("CAN bridge"))?;
@@ -406,8 +439,18 @@ pub fn run(
         can,
         controller,
         verdict: None,
+        fatigue,
         error: end.error.as_ref().map(ToString::to_string),
     };
+    for d in &mut report.drop.drops {
+        let end_s = d.relevitated_s.unwrap_or(f64::INFINITY);
+        d.damage = report
+            .fatigue
+            .touchdowns
+            .iter()
+            .find(|t| t.start_s >= d.power_good_lost_s && t.start_s <= end_s)
+            .map(|t| t.damage);
+    }
     if let Some(b) = &report.can {
         report.drop.controller_heartbeat_max_gap_ms = b.heartbeat.max_gap_ms;
         report.drop.controller_heartbeat_timeouts = b.heartbeat.timeouts;
@@ -444,6 +487,8 @@ struct SolverQueues {
     publish: Sender<StateSample>,
     /// To the CAN bridge, when there is one.
     feedback: Option<Sender<StateSample>>,
+    /// Every step, to the fatigue count.
+    fatigue: Sender<FatigueStep>,
     commands: Receiver<Command>,
     overruns: Arc<AtomicU64>,
 }
@@ -460,6 +505,7 @@ fn solve<C: Clock>(
         log: log_tx,
         publish: pub_tx,
         feedback,
+        fatigue,
         commands,
         overruns,
     } = queues;
@@ -472,6 +518,7 @@ fn solve<C: Clock>(
     };
     let mut publish_dropped = 0u64;
     let mut feedback_dropped = 0u64;
+    let mut fatigue_dropped = 0u64;
     let feedback_every = u64::from(rt.can_feedback_every_steps);
     let mut power_good = true;
     let mut error = None;
@@ -495,6 +542,9 @@ fn solve<C: Clock>(
         if let Err(e) = emulator.step(&mut outbox) {
             error = Some(e);
             return StepOutcome::Stop;
+        }
+        if fatigue.try_send(emulator.fatigue_step()).is_err() {
+            fatigue_dropped += 1;
         }
         let sample = emulator.sample();
         if sample.step.is_multiple_of(publish_every) && pub_tx.try_send(*sample).is_err() {
@@ -557,6 +607,7 @@ fn solve<C: Clock>(
         log_dropped: outbox.dropped,
         publish_dropped,
         feedback_dropped,
+        fatigue_dropped,
         error,
         loop_error,
         interrupted_by,

@@ -554,3 +554,98 @@ impl BallSetTable {
         self.force_n[k] * (1.0 - f) + self.force_n[k + 1] * f
     }
 }
+
+/// One ball's inner-race contact load Q_i (eq. 23, elastic part) against the inner race's
+/// radial approach toward it, u = (inner-race offset from the outer race) · (ball's radial
+/// direction), quasi-static ([`BallBearing::equilibrium_ball`]) with the cage at its kinematic
+/// speed, at evenly spaced inner-race speeds (the balls' centrifugal force, eq. 27, wedges them
+/// between the angular-contact races and loads the inner contact even with no approach, about
+/// as ω^1.4 for the paper's bearing): the real-time model's ball loads for the
+/// inner-race fatigue count (eq. 56), as the quasi-static ball set of
+/// [`BallSetTable`] does not carry each ball's load.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BallLoadTable {
+    max_approach_m: f64,
+    approach_step_m: f64,
+    speed_step_rad_s: f64,
+    /// Per speed, the loads at approaches −max … max.
+    rows: Vec<Vec<f64>>,
+}
+
+impl BallBearing {
+    /// Tabulates one ball's inner-race load at `points` approaches in ±`max_approach_m`, for
+    /// `speeds` inner-race speeds from 0 to `max_speed_rad_s`.
+    pub fn ball_load_table(
+        &self,
+        max_approach_m: f64,
+        points: usize,
+        max_speed_rad_s: f64,
+        speeds: usize,
+    ) -> BallLoadTable {
+        let points = points.max(3);
+        let speeds = speeds.max(2);
+        let approach_step_m = 2.0 * max_approach_m / (points - 1) as f64;
+        let speed_step_rad_s = max_speed_rad_s.max(0.0) / (speeds - 1) as f64;
+        let rows = (0..speeds)
+            .map(|k| {
+                let cage_speed_rad_s = self.cage_ratio * k as f64 * speed_step_rad_s;
+                let mut guess = Ball::default();
+                (0..points)
+                    .map(|i| {
+                        // Ball 0 at azimuth 0: its approach is the inner race's x offset.
+                        let races = Races {
+                            inner_xy_m: [-max_approach_m + i as f64 * approach_step_m, 0.0],
+                            cage_speed_rad_s,
+                            ..Races::default()
+                        };
+                        let (ball, contact) = self.equilibrium_ball(&races, 0, guess);
+                        guess = ball;
+                        contact.inner_elastic_n.max(0.0)
+                    })
+                    .collect()
+            })
+            .collect();
+        BallLoadTable {
+            max_approach_m,
+            approach_step_m,
+            speed_step_rad_s,
+            rows,
+        }
+    }
+}
+
+impl BallLoadTable {
+    /// Inner-race load of a ball the inner race approaches by `approach_m` (linear between
+    /// points and speeds; beyond the table the Hertzian δ^1.5 law from its last point, the
+    /// speed held beyond the fastest row; NaN for a NaN input). Allocation-free.
+    pub fn inner_load_n(&self, approach_m: f64, inner_speed_rad_s: f64) -> f64 {
+        let last_row = self.rows.len() - 1;
+        let s = if self.speed_step_rad_s > 0.0 {
+            (inner_speed_rad_s.abs() / self.speed_step_rad_s).min(last_row as f64)
+        } else {
+            0.0
+        };
+        let k = (s as usize).min(last_row - 1);
+        let f = s - k as f64;
+        let a = self.row_load_n(&self.rows[k], approach_m);
+        let b = self.row_load_n(&self.rows[k + 1], approach_m);
+        a + (b - a) * f
+    }
+
+    fn row_load_n(&self, row: &[f64], approach_m: f64) -> f64 {
+        let last = row.len() - 1;
+        let x = (approach_m + self.max_approach_m) / self.approach_step_m;
+        if x.is_nan() {
+            return f64::NAN;
+        }
+        if x <= 0.0 {
+            return row[0];
+        }
+        if x >= last as f64 {
+            return row[last] * (approach_m / self.max_approach_m).powf(1.5);
+        }
+        let i = x as usize;
+        let f = x - i as f64;
+        row[i] + (row[i + 1] - row[i]) * f
+    }
+}

@@ -607,6 +607,13 @@ impl InnerRaceFatigue {
         Ok(())
     }
 
+    /// Forgets the recorded drop, keeping the histories' allocations.
+    pub fn clear(&mut self) {
+        for h in &mut self.histories {
+            h.clear();
+        }
+    }
+
     /// The reversal-filtered fatigue shear-range history of segment `i`, if it exists.
     pub fn segment_history(&self, i: usize) -> Option<&ReversalFilter> {
         self.histories.get(i)

@@ -245,13 +245,15 @@ impl Supervisor {
             .drops
             .last_mut()
             .filter(|_| self.state != SupervisorState::Levitating)
+            && fb.contact
+            && d.touchdown_s.is_none()
         {
-            if fb.contact && d.touchdown_s.is_none() {
-                d.touchdown_s = Some(fb.time_s);
-            }
-            if let Some(damage) = fb.drop_damage {
-                d.damage = Some(d.damage.map_or(damage, |v: f64| v.max(damage)));
-            }
+            d.touchdown_s = Some(fb.time_s);
+        }
+        // The emulator's damage is its latest touchdown's, which closes as the rotor is
+        // levitated again: the last drop's, whatever the state by then.
+        if let (Some(d), Some(damage)) = (self.drops.last_mut(), fb.drop_damage) {
+            d.damage = Some(d.damage.map_or(damage, |v: f64| v.max(damage)));
         }
         if self.state == SupervisorState::ShuttingDown && fb.speed_rpm < 1.0 {
             self.state = SupervisorState::Stopped;

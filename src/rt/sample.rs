@@ -163,6 +163,9 @@ pub enum EventKind {
     ControllerHeartbeatLost,
     /// Controller heartbeats again after a loss.
     ControllerHeartbeatRestored,
+    /// A touchdown's inner-race fatigue count closed (`value`: its Miner damage, eq. 57;
+    /// `bearing`: the weaker race).
+    TouchdownDamage,
 }
 
 /// An event of the run.

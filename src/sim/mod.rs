@@ -5,3 +5,4 @@ pub mod drop_film;
 pub mod integrator;
 pub mod modal;
 pub mod reduced;
+pub mod reduced_fatigue;

@@ -31,6 +31,8 @@
 //! The step is `state + inputs → state + outputs`: allocation-free, deterministic, and without
 //! I/O; its scratch buffers live in the model and carry nothing between steps.
 
+use std::f64::consts::TAU;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::config::{MachineConfig, SupportKind};
@@ -44,6 +46,7 @@ use crate::model::thermal::{BALLS, HeatSources, LUMPS, ThermalNetwork};
 use crate::sim::drop::{
     BearingSample, DropSample, DropSummary, WhirlTracker, levitated_full_state, thermal_network,
 };
+use crate::sim::reduced_fatigue::{FatigueSample, ReducedFatigue};
 
 /// Bearings of each kind the reduced model has (the paper's machine: two of each).
 pub const BEARINGS: usize = 2;
@@ -78,6 +81,17 @@ pub enum ReducedError {
     /// A matrix is singular.
     #[error("the reduced rotor's {0} matrix is singular")]
     Singular(&'static str),
+    /// The inner-race fatigue count could not be set up.
+    #[error("inner-race fatigue count: {0}")]
+    FatigueSetup(#[from] crate::sim::reduced_fatigue::ReducedFatigueError),
+    /// The inner-race fatigue count refused a sample.
+    #[error("inner-race fatigue count at t = {time_s:.6} s: {cause}")]
+    Fatigue {
+        /// Simulated time.
+        time_s: f64,
+        /// What the fatigue model said.
+        cause: crate::model::fatigue::FatigueError,
+    },
     /// The damper table could not be built.
     #[error("squeeze film damper table: {0}")]
     Sfd(#[from] SfdError),
@@ -302,6 +316,12 @@ pub struct Inputs {
 pub struct BearingState {
     /// Inner-race spin speed.
     pub inner_speed_rad_s: f64,
+    /// Inner-race rotation angle, wrapped to [0, 2π).
+    pub inner_angle_rad: f64,
+    /// Cage angle (ball 0's azimuth, as [`crate::model::ball_bearing::Races`]), wrapped to
+    /// [0, 2π): the cage turns at its kinematic ratio of the inner race's speed, the outer race
+    /// not spinning.
+    pub cage_angle_rad: f64,
     /// Outer-race centre.
     pub outer_xy_m: [f64; 2],
     /// Outer-race velocity.
@@ -355,6 +375,9 @@ pub struct BearingOutput {
     pub slip_m_s: f64,
     /// Damper film force F_s − C v on the outer race.
     pub sfd_force_n: [f64; 2],
+    /// The inner race's centre from the outer race's at the end of the step (the ball set's
+    /// deflection; zero out of contact): each ball's load follows from its projection.
+    pub inner_offset_m: [f64; 2],
 }
 
 /// Outputs of a step.
@@ -1084,9 +1107,13 @@ impl ReducedModel {
         // Inner-race spins, heat, and the outer races (linearly implicit) against the new
         // journal positions.
         for (b, bs) in state.bearings.iter_mut().enumerate() {
+            let previous_rad_s = bs.inner_speed_rad_s;
             bs.inner_speed_rad_s += h
                 * (self.bore_radius_m * friction_n[b] + drag_n_m[b] + held.rolling_torque_n_m[b])
                 / self.inner_inertia_kg_m2;
+            let turned_rad = 0.5 * h * (previous_rad_s + bs.inner_speed_rad_s);
+            bs.inner_angle_rad = (bs.inner_angle_rad + turned_rad).rem_euclid(TAU);
+            bs.cage_angle_rad = (bs.cage_angle_rad + self.cage_ratio * turned_rad).rem_euclid(TAU);
             bs.heat_j[0] += (-drag_n_m[b] * bs.inner_speed_rad_s + rolling_power_w[b]) * h;
             bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
             state.dissipated_j[0] += (friction_n[b] * slip_m_s[b]).abs() * h;
@@ -1111,6 +1138,7 @@ impl ReducedModel {
             o.friction_force_n = held.friction_coefficient[b] * c.normal_n;
             o.slip_m_s = *slip;
             o.sfd_force_n = sfd;
+            o.inner_offset_m = c.inner_offset_m;
         }
     }
 
@@ -1358,6 +1386,10 @@ fn normal_force(
         whirl_rad_s: (tangential_m_s - offset_rate_m_s) / along_m,
         rolling_damping_n_m_s: p.rolling_damping_n_m_s,
         nrm,
+        inner_offset_m: [
+            p.ball_deflection_m / resultant * nrm[0] - offset_m * nrm[1],
+            p.ball_deflection_m / resultant * nrm[1] + offset_m * nrm[0],
+        ],
     }
 }
 
@@ -1374,6 +1406,9 @@ struct Contact {
     whirl_rad_s: f64,
     rolling_damping_n_m_s: f64,
     nrm: [f64; 2],
+    /// The inner race's centre from the outer race's: the ball set's deflection δ_b along the
+    /// resultant (n + τ t)/√(1+τ²).
+    inner_offset_m: [f64; 2],
 }
 
 /// Adds the stiffness of a central force f(r) along n: k_r n nᵀ + (f/r)(I − n nᵀ).
@@ -1488,15 +1523,30 @@ pub fn drop_summary(
     let mut events = Vec::with_capacity(8);
     let mut out = Outputs::default();
     let mut run = ReducedRun::default();
+    let mut fatigue = ReducedFatigue::new(config)?;
     for _ in 0..steps {
         model.step(&mut state, &inputs, &mut out)?;
         run.substeps += u64::from(out.substeps);
         model.observe(&state, &out, &mut sample);
         events.clear();
         tracker.push(&sample, &mut events);
+        fatigue
+            .push(&FatigueSample::of(&state, &out))
+            .map_err(|cause| ReducedError::Fatigue {
+                time_s: state.time_s,
+                cause,
+            })?;
     }
     run.steps = steps;
-    Ok((tracker.finish(&sample, steps), run))
+    let mut summary = tracker.finish(&sample, steps);
+    summary.fatigue = fatigue.summaries().into();
+    summary.drops_to_failure = summary
+        .fatigue
+        .iter()
+        .map(|f| f.drops_to_failure)
+        .filter(|d| d.is_finite())
+        .min_by(f64::total_cmp);
+    Ok((summary, run))
 }
 
 /// Counts of a reduced run.
