@@ -6,6 +6,7 @@ mod can;
 mod candump;
 mod drop;
 mod emulate;
+mod log;
 mod modal;
 mod monitor;
 mod plot;
@@ -81,6 +82,10 @@ pub enum Command {
     /// A logged run again: its CAN feedback onto a bus with the logged timing (`--can`), or
     /// the model re-run from the log and compared with it byte for byte (`--verify`).
     Replay(replay::ReplayArgs),
+    /// Run logs: `check` says what an MCAP file holds and whether it is complete, `recover`
+    /// rewrites a truncated one (a killed run) as a complete file.
+    #[command(subcommand)]
+    Log(log::LogCommand),
 }
 
 /// Everything a command can fail with.
@@ -130,6 +135,9 @@ pub enum CliError {
     /// A log could not be verified.
     #[error(transparent)]
     Verify(#[from] crate::replay::verify::VerifyError),
+    /// A log could not be checked or recovered, or is incomplete.
+    #[error(transparent)]
+    Recover(#[from] crate::log::recover::RecoverError),
     /// An input file could not be read.
     #[error("cannot read {path}: {cause}")]
     Read {
@@ -164,6 +172,10 @@ impl CliError {
             CliError::Candump(e) if e.is_bad_input() => 2,
             CliError::Send(e) if e.is_bad_input() => 2,
             CliError::Verify(crate::replay::verify::VerifyError::Incomplete { .. }) => 2,
+            CliError::Recover(
+                crate::log::recover::RecoverError::Incomplete { .. }
+                | crate::log::recover::RecoverError::SameFile { .. },
+            ) => 2,
             CliError::Shm(
                 crate::rt::shm::ShmError::InvalidInstance { .. }
                 | crate::rt::shm::ShmError::InvalidPrefix { .. },
@@ -179,6 +191,7 @@ impl CliError {
             | CliError::Candump(_)
             | CliError::Send(_)
             | CliError::Verify(_)
+            | CliError::Recover(_)
             | CliError::Read { .. }
             | CliError::Write { .. } => 1,
         }
@@ -203,6 +216,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Export(args) => candump::run_export(&args),
         Command::Import(args) => candump::run_import(&args),
         Command::Replay(args) => replay::run(&args),
+        Command::Log(command) => log::run(&command),
     }
 }
 

@@ -9,6 +9,7 @@ pub mod can_frames;
 pub mod candump;
 pub mod drop_log;
 pub mod read;
+pub mod recover;
 pub mod run_log;
 
 use std::path::PathBuf;
