@@ -150,9 +150,11 @@ pub struct LogFigures {
     pub messages: u64,
     /// Records lost to a full queue.
     pub dropped: u64,
+    /// Records the logger received but did not write because of its error.
+    pub records_lost: u64,
     /// File size.
     pub bytes: u64,
-    /// The logger's error, if it stopped writing (e.g. a full disk).
+    /// The logger's error, if it stopped writing (e.g. a full disk), with the records it lost.
     pub error: Option<String>,
 }
 
@@ -395,8 +397,14 @@ pub fn run(
             path: options.log_path.display().to_string(),
             messages: logged.messages,
             dropped: end.log_dropped,
+            records_lost: logged.records_lost,
             bytes: 0,
-            error: logged.error.as_ref().map(ToString::to_string),
+            error: logged.error.as_ref().map(|e| {
+                format!(
+                    "{e}; the logger stopped writing there: {} of {} records lost",
+                    logged.records_lost, logged.records
+                )
+            }),
         },
         shm: ShmFigures {
             dropped: end.publish_dropped,
@@ -426,8 +434,11 @@ pub fn run(
             report.log.messages = s.messages;
             report.log.bytes = s.bytes;
         }
-        Err(e) if report.log.error.is_none() => report.log.error = Some(e.to_string()),
-        Err(_) => {}
+        Err(e) => {
+            // What did reach the file, for `touchdown log recover`.
+            report.log.bytes = std::fs::metadata(&options.log_path).map_or(0, |m| m.len());
+            report.log.error.get_or_insert_with(|| e.to_string());
+        }
     }
     if let Some(e) = end.loop_error {
         return Err(e.into());

@@ -202,6 +202,8 @@ pub struct LoggerReport {
     pub records: u64,
     /// Messages written to the log.
     pub messages: u64,
+    /// Records not written because of [`Self::error`]: the one that failed and all after it.
+    pub records_lost: u64,
     /// The first write error; no record after it was written.
     pub error: Option<LogError>,
 }
@@ -664,6 +666,7 @@ pub fn spawn_logger(
         .name(LOGGER_THREAD_NAME.to_string())
         .spawn(move || {
             let mut records = 0u64;
+            let mut records_lost = 0u64;
             let mut error = None;
             // Polled, not blocked on: a sender then never has a sleeping receiver to wake, so
             // the solver's `try_send` stays free of system calls.
@@ -676,6 +679,9 @@ pub fn spawn_logger(
                         {
                             error = Some(e);
                         }
+                        if error.is_some() {
+                            records_lost += 1;
+                        }
                     }
                     Err(TryRecvError::Empty) => std::thread::sleep(POLL_INTERVAL),
                     Err(TryRecvError::Disconnected) => break,
@@ -684,6 +690,7 @@ pub fn spawn_logger(
             LoggerReport {
                 messages: log.messages,
                 records,
+                records_lost,
                 error,
                 log,
             }
