@@ -482,6 +482,8 @@ fn full_disk_is_reported_and_never_blocks_the_sender() {
         other => panic!("expected ENOSPC, got {other:?}"),
     }
     assert!(report.messages < 3 * queued, "{} messages", report.messages);
+    // Each state record is three messages; the one that failed and every later one are lost.
+    assert_eq!(report.records_lost, queued - report.messages / 3);
     let message = report.error.as_ref().unwrap().to_string();
     assert!(message.contains("No space left on device"), "{message}");
     assert!(report.log.finish(&serde_json::json!({})).is_err());

@@ -330,8 +330,10 @@ impl Scan {
                         c.id, c.topic, c.schema_id
                     )));
                 }
-                if !self.channel_topics.contains_key(&c.id) {
-                    self.channel_topics.insert(c.id, c.topic.clone());
+                if let std::collections::btree_map::Entry::Vacant(e) =
+                    self.channel_topics.entry(c.id)
+                {
+                    e.insert(c.topic.clone());
                     self.check.channels += 1;
                     visit(&record)?;
                 }
