@@ -447,6 +447,27 @@ proptest! {
         }
     }
 
+    /// Compacting the history at any points (the real-time count does it every 100 ms) loses
+    /// and repeats nothing: the cycles it reports plus those of the rest are the full series'
+    /// rainflow cycles, in order.
+    #[test]
+    fn compacting_changes_no_cycle(
+        series in series_strategy(),
+        every in 1usize..12,
+    ) {
+        let mut filter = ReversalFilter::new();
+        let mut stack = Vec::new();
+        let mut cycles = Vec::new();
+        for (k, &x) in series.iter().enumerate() {
+            filter.push(x);
+            if k % every == every - 1 {
+                filter.compact(&mut stack, |r, m, c| cycles.push((r, m, c)));
+            }
+        }
+        cycles.extend(filter.cycles());
+        prop_assert_eq!(cycles, rainflow(&series));
+    }
+
     /// Paper eq. 56 literally: the segment chosen for a ball satisfies
     /// |wrap(θ_IR + θ_i − α_cage − α_j)| ≤ π/n.
     #[test]

@@ -112,6 +112,54 @@ fn substeps_reproduce_a_finely_sampled_count() {
     assert_eq!(c[0], c[1]);
 }
 
+/// Compacting the count as it goes (the emulator does it every 100 ms of a touchdown) keeps
+/// the damage.
+#[test]
+fn compacting_the_count_keeps_the_damage() {
+    let config = paper();
+    let mut whole = ReducedFatigue::new(&config).expect("count");
+    synthetic_drop(&mut whole, 1e-4, 0.05, 0.0);
+    let mut compacted = ReducedFatigue::new(&config).expect("count");
+    let cage_ratio = bearing().cage_ratio;
+    for k in 0..=500u64 {
+        let t = k as f64 * 1e-4;
+        let inner_angle_rad = 600.0 * t + 4000.0 * t * t;
+        let direction_rad = -40.0 * t;
+        let magnitude_m = 25e-6 * (PI * t / 0.05).sin().max(0.0) + 2e-6;
+        let at = BearingLoad {
+            inner_angle_rad: inner_angle_rad.rem_euclid(TAU),
+            cage_angle_rad: (cage_ratio * inner_angle_rad).rem_euclid(TAU),
+            inner_speed_rad_s: 600.0 + 8000.0 * t,
+            inner_offset_m: [
+                magnitude_m * direction_rad.cos(),
+                magnitude_m * direction_rad.sin(),
+            ],
+        };
+        compacted
+            .push(&FatigueSample {
+                time_s: t,
+                bearings: [at, at],
+            })
+            .expect("finite sample");
+        if k % 37 == 0 {
+            compacted.compact();
+        }
+    }
+    let (a, b) = (
+        whole.summaries()[0].clone(),
+        compacted.summaries()[0].clone(),
+    );
+    assert!(a.damage_per_drop > 0.0);
+    assert!(
+        (a.damage_per_drop - b.damage_per_drop).abs() <= 1e-12 * a.damage_per_drop,
+        "{} against {}",
+        b.damage_per_drop,
+        a.damage_per_drop
+    );
+    assert_eq!(a.weakest_segment, b.weakest_segment);
+    assert!(b.weakest_cycles.is_empty() && !a.weakest_cycles.is_empty());
+}
+
 /// Turning the whole bearing (races, cage and the load's direction) by any angle moves the
 /// load zone over the same race segments: the damage is unchanged.
 #[test]

@@ -115,6 +115,8 @@ pub fn count_fatigue(
         }
         if t >= o.next_update_s {
             o.next_update_s += UPDATE_INTERVAL_S;
+            // Bounded memory over a touchdown of any length (the count stays exact).
+            counter.compact();
             let (damage, _) = weakest(&counter.summaries());
             send(
                 outputs,

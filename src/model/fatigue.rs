@@ -262,6 +262,24 @@ impl ReversalFilter {
         }
         count_reversals(&self.reversals, stack, f);
     }
+
+    /// Calls `f(range, mean, count)` for each cycle the reversals so far have closed, and keeps
+    /// only the rest (the residue of the count and the latest sample), so that memory stays
+    /// bounded however long the series. Exact: the three-point count closes cycles in order and
+    /// never reopens them, and its residue's ranges decrease, so counting the kept points again
+    /// closes none; later samples and [`cycles`](Self::cycles) then give the cycles not yet
+    /// reported.
+    pub fn compact(&mut self, stack: &mut Vec<f64>, f: impl FnMut(f64, f64, f64)) {
+        let n = self.reversals.len();
+        if self.samples < 3 || n < 4 {
+            return;
+        }
+        let latest = self.reversals[n - 1];
+        close_cycles(&self.reversals[..n - 1], stack, f);
+        self.reversals.clear();
+        self.reversals.extend_from_slice(stack);
+        self.reversals.push(latest);
+    }
 }
 
 /// The ASTM E1049-85 §5.4.4 three-point rainflow count on a reversal sequence: X is the most
@@ -269,6 +287,14 @@ impl ReversalFilter {
 /// point dropped if it contains the start point, else as a full cycle and both its points
 /// dropped; at the end every remaining range is a half cycle. Mean = (x₁ + x₂)/2.
 fn count_reversals(reversals: &[f64], stack: &mut Vec<f64>, mut f: impl FnMut(f64, f64, f64)) {
+    close_cycles(reversals, stack, &mut f);
+    for pair in stack.windows(2) {
+        f((pair[1] - pair[0]).abs(), 0.5 * (pair[0] + pair[1]), 0.5);
+    }
+}
+
+/// The loop of [`count_reversals`]: the cycles `reversals` close, the residue left in `stack`.
+fn close_cycles(reversals: &[f64], stack: &mut Vec<f64>, mut f: impl FnMut(f64, f64, f64)) {
     stack.clear();
     for &x in reversals {
         stack.push(x);
@@ -289,9 +315,6 @@ fn count_reversals(reversals: &[f64], stack: &mut Vec<f64>, mut f: impl FnMut(f6
                 stack.push(x3);
             }
         }
-    }
-    for pair in stack.windows(2) {
-        f((pair[1] - pair[0]).abs(), 0.5 * (pair[0] + pair[1]), 0.5);
     }
 }
 
@@ -436,7 +459,8 @@ pub struct FatigueSummary {
     pub weakest_segment: Option<usize>,
     /// The weakest segment's rainflow histogram of the fatigue shear range
     /// ([`ContactStress::fatigue_shear_range_pa`]): `(range_pa, count)` by increasing range,
-    /// equal ranges merged; empty if no segment was damaged.
+    /// equal ranges merged; empty if no segment was damaged or the count was compacted
+    /// ([`InnerRaceFatigue::compact`]).
     pub weakest_cycles: Vec<(f64, f64)>,
 }
 
@@ -456,6 +480,12 @@ pub struct InnerRaceFatigue {
     sn: SnCurve,
     /// This sample's shear range on each segment (scratch, reused).
     current_pa: Vec<f64>,
+    /// Miner damage of each segment's cycles counted by [`compact`](Self::compact).
+    compacted_damage: Vec<f64>,
+    /// Whether [`compact`](Self::compact) has run since the last [`clear`](Self::clear).
+    compacted: bool,
+    /// Scratch of the count.
+    stack: Vec<f64>,
 }
 
 impl InnerRaceFatigue {
@@ -516,6 +546,9 @@ impl InnerRaceFatigue {
             shear_range_per_cbrt_load: unit.fatigue_shear_range_pa(),
             sn,
             current_pa: vec![0.0; segments],
+            compacted_damage: vec![0.0; segments],
+            compacted: false,
+            stack: Vec::new(),
         })
     }
 
@@ -612,6 +645,22 @@ impl InnerRaceFatigue {
         for h in &mut self.histories {
             h.clear();
         }
+        self.compacted_damage.fill(0.0);
+        self.compacted = false;
+    }
+
+    /// Counts the cycles each segment's history has closed into its damage and keeps only what
+    /// later samples can still pair ([`ReversalFilter::compact`]): the damage stays exact and
+    /// the memory bounded, for a count that runs as long as a real-time run. After it,
+    /// [`finish`](Self::finish) reports no cycle histogram.
+    pub fn compact(&mut self) {
+        let sn = self.sn;
+        for (history, damage) in self.histories.iter_mut().zip(&mut self.compacted_damage) {
+            history.compact(&mut self.stack, |range, _, count| {
+                *damage += sn.damage(range, count)
+            });
+        }
+        self.compacted = true;
     }
 
     /// The reversal-filtered fatigue shear-range history of segment `i`, if it exists.
@@ -622,9 +671,9 @@ impl InnerRaceFatigue {
     /// Miner damage of segment `i` for the recorded drop (0 for an unknown segment).
     pub fn segment_damage(&self, i: usize) -> f64 {
         let mut stack = Vec::new();
-        self.histories
-            .get(i)
-            .map_or(0.0, |h| self.history_damage(h, &mut stack))
+        self.histories.get(i).map_or(0.0, |h| {
+            self.compacted_damage[i] + self.history_damage(h, &mut stack)
+        })
     }
 
     fn history_damage(&self, history: &ReversalFilter, stack: &mut Vec<f64>) -> f64 {
@@ -641,7 +690,7 @@ impl InnerRaceFatigue {
         let mut stack = Vec::new();
         let mut worst: Option<(usize, f64)> = None;
         for (i, history) in self.histories.iter().enumerate() {
-            let damage = self.history_damage(history, &mut stack);
+            let damage = self.compacted_damage[i] + self.history_damage(history, &mut stack);
             if damage > 0.0 && worst.is_none_or(|(_, d)| damage > d) {
                 worst = Some((i, damage));
             }
@@ -655,7 +704,7 @@ impl InnerRaceFatigue {
             };
         };
         let mut cycles: Vec<(f64, f64)> = Vec::new();
-        if let Some(history) = self.histories.get(segment) {
+        if let Some(history) = self.histories.get(segment).filter(|_| !self.compacted) {
             history.for_each_cycle(&mut stack, |range, _, count| cycles.push((range, count)));
         }
         cycles.sort_by(|a, b| a.0.total_cmp(&b.0));

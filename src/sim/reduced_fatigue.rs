@@ -192,6 +192,14 @@ impl ReducedFatigue {
         std::array::from_fn(|b| self.counters[b].finish())
     }
 
+    /// Counts the cycles closed so far into each segment's damage and drops their history
+    /// ([`InnerRaceFatigue::compact`]): exact, and memory stays bounded over a long touchdown.
+    pub fn compact(&mut self) {
+        for c in &mut self.counters {
+            c.compact();
+        }
+    }
+
     /// Instants recorded so far, over both bearings.
     pub fn recorded(&self) -> u64 {
         self.recorded
