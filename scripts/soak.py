@@ -7,8 +7,8 @@ re-levitation and spin-up: configs/scenarios/soak-cycle.toml), then the checks:
   every shutdown request within the scenario's 5 ms of power-good falling (simulated time);
 - 0 frames lost: per-message counts equal at both ends, no rolling-counter jumps;
 - the MCAP log valid to the Python `mcap` reader, its /can channels as long as the counts;
-- no memory leak in either process: peak anonymous memory of the second half of the cycles
-  within 2 % of that of cycles 2 to N/2;
+- resident memory of both processes flat after the first cycle (growth < 5 %), and no leak:
+  peak anonymous memory of the second half of the cycles within 2 % of that of cycles 2 to N/2;
 - both processes exit cleanly (no panic).
 
 Prints the figures and writes a JUnit XML verdict; exits 1 if a check fails.
@@ -180,10 +180,18 @@ def main():
             growth = (late - warm) / warm * 100.0
             figures[f"{who}_anon_kib_cycles_2_to_{half}"] = warm
             figures[f"{who}_anon_kib_last_{a.cycles - half}_cycles"] = late
-            figures[f"{who}_rss_kib_max"] = max(m[i][0] for m in samples if m[i])
-            check(f"{who}_memory_flat", growth < 2.0,
+            check(f"{who}_no_leak", growth < 2.0,
                   f"anonymous memory peaked at {warm} KiB in cycles 2-{half}, {late} KiB in "
                   f"cycles {half + 1}-{a.cycles} ({growth:+.2f} %, limit +2 %)")
+            # Resident memory after the first cycle against its peak from there on.
+            after_first = [m[i][0] for m in samples if m[i] and m[0] >= t0 + per_cycle]
+            base, top = after_first[0], max(after_first)
+            rss_growth = (top - base) / base * 100.0
+            figures[f"{who}_rss_kib_after_cycle_1"] = base
+            figures[f"{who}_rss_kib_max"] = top
+            check(f"{who}_memory_flat", rss_growth < 5.0,
+                  f"resident {base} KiB after the first cycle, at most {top} KiB "
+                  f"({rss_growth:+.2f} %, limit +5 %)")
     else:
         check("memory_sampled", False, f"only {len(samples)} memory samples for {a.cycles} cycles")
     return finish(a, checks, figures)

@@ -211,6 +211,15 @@ pub struct RunReport {
     pub error: Option<String>,
 }
 
+/// Fills a new queue to capacity and empties it, so that every slot's pages are mapped before
+/// the run: otherwise the first lap through the ring maps them as it goes, a page fault in the
+/// solver now and then and resident memory that grows until the queue has gone round once
+/// (which takes several drop cycles at the emulated guest's speed).
+fn prefault<T: Copy>(tx: &Sender<T>, rx: &Receiver<T>, filler: T) {
+    while tx.try_send(filler).is_ok() {}
+    while rx.try_recv().is_ok() {}
+}
+
 /// The solver's side of the log queue.
 struct QueueOutbox {
     tx: Sender<LogRecord>,
@@ -267,8 +276,10 @@ pub fn run(
     })?;
     let log = RunLog::create(&options.log_path, &options.meta)?;
     let (log_tx, log_rx) = bounded(config.rt.log_queue_capacity);
+    prefault(&log_tx, &log_rx, LogRecord::State(StateSample::default()));
     let logger = spawn_logger(log_rx, log)?;
     let (pub_tx, pub_rx) = bounded::<StateSample>(PUBLISH_QUEUE);
+    prefault(&pub_tx, &pub_rx, StateSample::default());
     let publisher = options.publish.then(|| {
         let instance = config.rt.instance.clone();
         thread::Builder::new()
@@ -286,7 +297,9 @@ pub fn run(
         None => None,
     };
     let (feedback_tx, feedback_rx) = bounded::<StateSample>(FEEDBACK_QUEUE);
+    prefault(&feedback_tx, &feedback_rx, StateSample::default());
     let (fatigue_tx, fatigue_rx) = bounded::<FatigueStep>(FATIGUE_QUEUE);
+    prefault(&fatigue_tx, &fatigue_rx, emulator.fatigue_step());
     let (updates_tx, updates_rx) = bounded::<FatigueUpdate>(FATIGUE_UPDATE_QUEUE);
     let fatigue = {
         let counter = ReducedFatigue::new(config).map_err(ReducedError::from)?;
