@@ -254,6 +254,7 @@ fn emu_state(s: &StateSample, heartbeat_lost: bool) -> EmuState {
         && s.flags & flags::AMPLIFIERS_ENABLED != 0
         && s.flags & flags::LEVITATION_ENABLED != 0;
     match (heartbeat_lost, contact, supported) {
+        _ if s.flags & flags::FAULT != 0 => EmuState::Fault,
         (true, _, _) => EmuState::Fault,
         _ if s.step == 0 => EmuState::Init,
         (false, true, _) => EmuState::OnBearings,
@@ -498,7 +499,9 @@ impl<'a> Bridge<'a> {
         }));
         let now = s.sim_time_s;
         for i in 0..self.slow.len() {
-            if !self.slow[i].due(now) {
+            // The run's fault is on the bus at once, whatever the heartbeat's cadence.
+            let fault_now = has(flags::FAULT) && self.slow[i].kind == MessageKind::EmuHeartbeat;
+            if !(self.slow[i].due(now) || fault_now) {
                 continue;
             }
             let message = match self.slow[i].kind {

@@ -216,10 +216,13 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
         publish: !args.no_publish,
         can,
     };
-    let report = run(&config, &scenario, &options).map_err(|e| match e {
-        RunError::Log(e) => CliError::Log(e),
-        other => CliError::Failed(other.to_string()),
-    })?;
+    let (report, fault) = match run(&config, &scenario, &options) {
+        Ok(r) => (r, None),
+        // A fault after the start still has its report: printed, then the fault is the error.
+        Err(RunError::Stopped { cause, report }) => (*report, Some(cause.to_string())),
+        Err(RunError::Log(e)) => return Err(CliError::Log(e)),
+        Err(other) => return Err(CliError::Failed(other.to_string())),
+    };
     for w in &report.realtime_warnings {
         eprintln!("touchdown: warning: {w}");
     }
@@ -239,6 +242,9 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             path: path.clone(),
             cause,
         })?;
+    }
+    if let Some(e) = fault {
+        return Err(CliError::Failed(e));
     }
     if let Some(e) = report.log.error {
         return Err(CliError::Failed(format!(

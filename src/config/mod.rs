@@ -11,6 +11,7 @@ mod drop;
 mod rotor;
 mod rt;
 mod sfd;
+mod test_hooks;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -27,6 +28,10 @@ pub use rt::RtConfig;
 pub use sfd::{
     SfdCavitation, SfdConfig, SfdEndCondition, SfdFile, SfdMeshConfig, SfdTableConfig,
     load_sfd_file, sfd_from_toml_str,
+};
+pub use test_hooks::{
+    HookBearing, HookQuantity, NonFiniteHook, NonFiniteValue, PenetrationPushHook, SlowStepHook,
+    TestHooks,
 };
 
 /// The paper's machine (`configs/paper.toml`), built in so that every command has a default.
@@ -57,6 +62,10 @@ pub struct MachineConfig {
     /// The real-time emulator (defaults when absent).
     #[serde(default)]
     pub rt: RtConfig,
+    /// Faults injected on purpose, for the fault tests only (off when absent; see
+    /// [`TestHooks`]).
+    #[serde(default, skip_serializing_if = "TestHooks::is_off")]
+    pub test_hooks: TestHooks,
 }
 
 /// Where a configuration came from, for messages.
@@ -223,6 +232,19 @@ impl MachineConfig {
             amb.validate("amb", &self.rotor)?;
         }
         self.rt.validate("rt")?;
+        self.test_hooks.validate("test_hooks")?;
+        if let Some(sfd) = &self.sfd
+            && self.rt.max_penetration_m <= sfd.radial_clearance_m
+        {
+            return Err(Invalid::new(
+                "rt.max_penetration_m",
+                format!(
+                    "{} m is within the damper's clearance sfd.radial_clearance_m = {} m, which a \
+                     normal drop may use up",
+                    self.rt.max_penetration_m, sfd.radial_clearance_m
+                ),
+            ));
+        }
         if self.rt.support == Some(SupportKind::Sfd) && self.sfd.is_none() {
             return Err(Invalid::new(
                 "rt.support",

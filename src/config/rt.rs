@@ -5,6 +5,14 @@ use serde::{Deserialize, Serialize};
 use super::{Invalid, SupportKind, positive};
 use crate::rt::fixed_step::OverrunPolicy;
 
+/// Default of [`RtConfig::max_penetration_m`]: 1.5 mm. The penetration |journal| − clearance
+/// of a drop is the contact's deflection (tens of µm) plus the outer race's travel on its
+/// support, at most the damper's clearance (0.254 mm in the paper's Table 5): the paper's drops
+/// stay under 0.3 mm. Five times that is still an order of magnitude short of what a destroyed
+/// bearing would let the journal travel (the 19 mm balls of Table 4 gone), so the limit trips
+/// on a runaway model long before its numbers stop meaning anything, and never on a drop.
+pub const DEFAULT_MAX_PENETRATION_M: f64 = 1.5e-3;
+
 /// Set-up of the real-time emulator. Every key has a default, so a machine file may leave the
 /// section out.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -50,6 +58,9 @@ pub struct RtConfig {
     pub can_feedback_every_steps: u32,
     /// The controller's heartbeat counts as lost after this long without one.
     pub controller_heartbeat_timeout_ms: f64,
+    /// Largest penetration |journal| − clearance the model may reach before it stops the run
+    /// as runaway (a numerical fault, or a machine that is no longer the one configured).
+    pub max_penetration_m: f64,
 }
 
 impl Default for RtConfig {
@@ -74,6 +85,7 @@ impl Default for RtConfig {
             brake_torque_n_m: 50.0,
             can_feedback_every_steps: 10,
             controller_heartbeat_timeout_ms: 300.0,
+            max_penetration_m: DEFAULT_MAX_PENETRATION_M,
         }
     }
 }
@@ -126,6 +138,17 @@ impl RtConfig {
             if every == 0 {
                 return Err(Invalid::new(format!("{key}.{name}"), "must be at least 1"));
             }
+        }
+        positive(&format!("{key}.max_penetration_m"), self.max_penetration_m)?;
+        if self.max_penetration_m > 0.1 {
+            return Err(Invalid::new(
+                format!("{key}.max_penetration_m"),
+                format!(
+                    "{} m is more than 0.1 m: no bearing of a rotor lets the journal travel that \
+                     far, so the limit would never catch a runaway",
+                    self.max_penetration_m
+                ),
+            ));
         }
         positive(
             &format!("{key}.controller_heartbeat_timeout_ms"),

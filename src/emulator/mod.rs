@@ -8,7 +8,8 @@ pub mod run;
 use serde::Serialize;
 
 pub use crate::can::ShutdownReason;
-use crate::config::MachineConfig;
+use crate::config::{HookQuantity, MachineConfig, TestHooks};
+use crate::model::thermal::BALLS;
 use crate::rt::sample::{Event, EventKind, StateSample, ThermalSample, flags};
 use crate::scenario::{self, Scenario};
 use crate::sim::drop::{BearingSample, DropEvent, DropSample, WhirlTracker};
@@ -147,6 +148,8 @@ pub struct Emulator {
     drops: Vec<DropRecord>,
     brake: bool,
     steps: u64,
+    /// The faults still to inject (a hook that fires once is cleared).
+    hooks: TestHooks,
 }
 
 /// Errors of the emulator.
@@ -210,6 +213,7 @@ impl Emulator {
             ),
             brake: false,
             steps,
+            hooks: config.test_hooks,
         };
         emulator.fill_sample();
         Ok(emulator)
@@ -339,8 +343,15 @@ impl Emulator {
             self.command(command, outbox);
         }
         self.end_injections(now, outbox);
-        self.model
-            .step(&mut self.state, &self.inputs, &mut self.out)?;
+        self.apply_test_hooks(now);
+        if let Err(e) = self
+            .model
+            .step(&mut self.state, &self.inputs, &mut self.out)
+        {
+            let bearing = e.body().and_then(|b| b.bearing());
+            self.halt(EventKind::ModelFault, bearing, None, outbox);
+            return Err(e);
+        }
         if self.state.thermal_steps == 0 {
             let mut t = ThermalSample {
                 sim_time_s: self.state.time_s,
@@ -381,6 +392,49 @@ impl Emulator {
         self.fill_sample();
         self.track_drop();
         Ok(())
+    }
+
+    /// Ends the run on a fault: the sample becomes the state as the fault left it, flagged
+    /// [`flags::FAULT`] (the last one the run sends), and the fault is logged as an event.
+    pub fn halt(
+        &mut self,
+        kind: EventKind,
+        bearing: Option<usize>,
+        value: Option<f64>,
+        outbox: &mut impl Outbox,
+    ) {
+        self.fill_sample();
+        self.sample.flags |= flags::FAULT;
+        outbox.event(Event {
+            sim_time_s: self.state.time_s,
+            kind,
+            bearing: bearing.and_then(|b| u8::try_from(b).ok()),
+            value,
+        });
+    }
+
+    /// The `[test_hooks]` faults due at the step whose middle is `now_s`.
+    fn apply_test_hooks(&mut self, now_s: f64) {
+        if let Some(h) = self.hooks.non_finite.filter(|h| h.at_s <= now_s) {
+            self.hooks.non_finite = None;
+            let v = h.value.value();
+            let b = h.bearing.index();
+            let st = &mut self.state;
+            match h.quantity {
+                HookQuantity::JournalDisplacement => self.model.displace_journal(st, b, [v, 0.0]),
+                HookQuantity::RotorSpinSpeed => st.spin_speed_rad_s = v,
+                HookQuantity::InnerRaceSpeed => st.bearings[b].inner_speed_rad_s = v,
+                HookQuantity::OuterRacePosition => st.bearings[b].outer_xy_m[0] = v,
+                HookQuantity::BallTemperature => st.bearings[b].temperatures_c[BALLS] = v,
+                HookQuantity::AmbCurrent => st.amb[b][0].current_a = v,
+                HookQuantity::BusVoltage => st.bus.voltage_v = v,
+            }
+        }
+        if let Some(h) = self.hooks.penetration_push.filter(|h| h.at_s <= now_s) {
+            let b = h.bearing.index();
+            self.model
+                .displace_journal(&mut self.state, b, [0.0, -h.push_m]);
+        }
     }
 
     /// The current drop's touchdown, peak force and re-levitation, from the step's sample.

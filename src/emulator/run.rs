@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, TryRecvError, TrySendError, bounded};
 use serde::Serialize;
@@ -22,14 +22,16 @@ use super::{Command, DropReport, Emulator, EmulatorError, Outbox};
 use crate::can::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
 use crate::can::transport::{Loopback, SocketCan};
 use crate::can::{Protocol, ProtocolError};
-use crate::config::MachineConfig;
+use crate::config::{MachineConfig, SlowStepHook};
 use crate::log::LogError;
 use crate::log::run_log::{POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Fault, Periods, Supervisor};
 use crate::rig::run::{ControllerReport, run_controller};
 use crate::rt::clock::{Clock, MonotonicClock, VirtualClock};
 use crate::rt::fixed_step::{FixedStepLoop, LoopError, StepInfo, StepOutcome};
-use crate::rt::sample::{CommandRecord, Event, LogRecord, StateSample, StepTiming, ThermalSample};
+use crate::rt::sample::{
+    CommandRecord, Event, EventKind, LogRecord, StateSample, StepTiming, ThermalSample,
+};
 use crate::rt::shm::{ShmError, StatePublisher};
 use crate::rt::signal::StopFlag;
 use crate::rt::thread::{RealtimeRequest, apply as apply_realtime};
@@ -69,6 +71,16 @@ pub enum RunError {
     /// The embedded CAN protocol is broken (a bug in the DBC).
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
+    /// The run started and stopped on a fault (`cause`: a [`RunError::Model`] or
+    /// [`RunError::Loop`]): the fault went to the log and the bus, the log is finalized, and
+    /// `report` covers the run up to the fault.
+    #[error("{cause}")]
+    Stopped {
+        /// The fault.
+        cause: Box<RunError>,
+        /// The run up to it.
+        report: Box<RunReport>,
+    },
 }
 
 /// The CAN bus of a run.
@@ -321,6 +333,7 @@ pub fn run(
     drop(commands_tx);
     let solver_overruns = Arc::clone(&overruns);
     let rt = config.rt.clone();
+    let slow_step = config.test_hooks.slow_step;
     let virtual_time = options.virtual_time;
     let solver = thread::Builder::new()
         .name("touchdown-solver".into())
@@ -340,6 +353,7 @@ pub fn run(
                     emulator,
                     &mut VirtualClock::new(),
                     &rt,
+                    slow_step,
                     SolverQueues {
                         log: log_tx,
                         publish: pub_tx,
@@ -354,6 +368,7 @@ pub fn run(
                     emulator,
                     &mut MonotonicClock::new((rt.spin_wait_us * 1e3).round() as u64),
                     &rt,
+                    slow_step,
                     SolverQueues {
                         log: log_tx,
                         publish: pub_tx,
@@ -406,7 +421,11 @@ pub fn run(
         can,
         controller,
         verdict: None,
-        error: end.error.as_ref().map(ToString::to_string),
+        error: end
+            .loop_error
+            .as_ref()
+            .map(ToString::to_string)
+            .or_else(|| end.error.as_ref().map(ToString::to_string)),
     };
     if let Some(b) = &report.can {
         report.drop.controller_heartbeat_max_gap_ms = b.heartbeat.max_gap_ms;
@@ -429,13 +448,15 @@ pub fn run(
         Err(e) if report.log.error.is_none() => report.log.error = Some(e.to_string()),
         Err(_) => {}
     }
-    if let Some(e) = end.loop_error {
-        return Err(e.into());
-    }
-    if let Some(e) = end.error {
-        return Err(e.into());
-    }
-    Ok(report)
+    let cause = match (end.loop_error, end.error) {
+        (Some(e), _) => RunError::Loop(e),
+        (None, Some(e)) => RunError::Model(e),
+        (None, None) => return Ok(report),
+    };
+    Err(RunError::Stopped {
+        cause: Box::new(cause),
+        report: Box::new(report),
+    })
 }
 
 /// The solver thread's ends of the queues.
@@ -453,6 +474,7 @@ fn solve<C: Clock>(
     mut emulator: Emulator,
     clock: &mut C,
     rt: &crate::config::RtConfig,
+    slow_step: Option<SlowStepHook>,
     queues: SolverQueues,
     stop: &StopFlag,
 ) -> SolverEnd {
@@ -483,6 +505,12 @@ fn solve<C: Clock>(
     let started = Instant::now();
     let result = lp.run(clock, steps, |_, info: &StepInfo| {
         let work = Instant::now();
+        if let Some(h) = &slow_step
+            && (info.index + 1).is_multiple_of(h.every_steps)
+        {
+            // The `slow_step` test hook: this step takes `sleep_ms` longer.
+            thread::sleep(Duration::from_secs_f64(h.sleep_ms * 1e-3));
+        }
         while let Ok(c) = commands.try_recv() {
             let s = emulator.sample();
             outbox.send(LogRecord::Command(CommandRecord {
@@ -533,6 +561,33 @@ fn solve<C: Clock>(
     });
     let wall_s = started.elapsed().as_secs_f64();
     let loop_error = result.err();
+    // A fault ends the run: its sample (flagged, at the fault's time) is the last one out, so
+    // the log ends on it and the bridge puts the fault state on the bus before it stops.
+    if let Some(e) = &loop_error {
+        let crate::rt::fixed_step::LoopError::TooManyOverruns { overruns, .. } = e;
+        emulator.halt(
+            EventKind::OverrunLimit,
+            None,
+            Some(*overruns as f64),
+            &mut outbox,
+        );
+    }
+    if error.is_some() || loop_error.is_some() {
+        let sample = *emulator.sample();
+        // A sample the loop already logged is not logged twice (the failed model step never
+        // logged its own).
+        if error.is_some() || !sample.step.is_multiple_of(log_every) {
+            outbox.send(LogRecord::State(sample));
+        }
+        if pub_tx.try_send(sample).is_err() {
+            publish_dropped += 1;
+        }
+        if let Some(tx) = &feedback
+            && tx.try_send(sample).is_err()
+        {
+            feedback_dropped += 1;
+        }
+    }
     let r = lp.report();
     let c = compute.percentiles();
     let sim_s = emulator.state().time_s;

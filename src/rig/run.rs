@@ -11,8 +11,8 @@ use super::controller::{DropRecord, Feedback, Outgoing, Supervisor, SupervisorSt
 use crate::can::bridge::{FrameCounters, LinkFigures, POLL_PERIOD, drain};
 use crate::can::transport::{Link, Transport};
 use crate::can::{
-    CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState, Frame, Message, MessageKind,
-    Protocol,
+    CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState, EmuState, Frame, Message,
+    MessageKind, Protocol,
 };
 
 /// What the controller did in a run.
@@ -30,6 +30,8 @@ pub struct ControllerReport {
     pub state: SupervisorState,
     /// Feedback messages it ran its logic on.
     pub feedback: u64,
+    /// The emulator's state in the last `EMU_HEARTBEAT` received.
+    pub emulator_state: Option<EmuState>,
 }
 
 fn ctrl_state(s: SupervisorState) -> CtrlState {
@@ -54,6 +56,7 @@ struct Endpoint<'a> {
     feedback_count: u64,
     pending: Vec<(MessageKind, Frame)>,
     started: tokio::time::Instant,
+    emulator_state: Option<EmuState>,
 }
 
 impl Endpoint<'_> {
@@ -75,7 +78,11 @@ impl Endpoint<'_> {
             Message::EmuTouchdown(t) => fb.contact = t.contact_a || t.contact_b,
             Message::EmuSpeed(s) => fb.speed_rpm = s.speed_rpm,
             Message::EmuAbDamage(d) => fb.drop_damage = Some(d.drop_damage_fraction),
-            Message::EmuPos(_) | Message::EmuAbHealth(_) | Message::EmuHeartbeat(_) => return,
+            Message::EmuHeartbeat(h) => {
+                self.emulator_state = Some(h.state);
+                return;
+            }
+            Message::EmuPos(_) | Message::EmuAbHealth(_) => return,
             Message::CtrlCmd(_) | Message::CtrlShutdown(_) | Message::CtrlHeartbeat(_) => {
                 self.frames.bad.wrong_direction += 1;
                 return;
@@ -161,6 +168,7 @@ pub async fn run_controller<T: Transport>(
         feedback_count: 0,
         pending: Vec::with_capacity(16),
         started: tokio::time::Instant::now(),
+        emulator_state: None,
     };
     let mut link_figures = LinkFigures::default();
     let mut backoff = Duration::from_millis(50);
@@ -236,5 +244,6 @@ pub async fn run_controller<T: Transport>(
         drops: e.supervisor.drops().to_vec(),
         state: e.supervisor.state(),
         feedback: e.feedback_count,
+        emulator_state: e.emulator_state,
     }
 }

@@ -31,6 +31,8 @@ pub mod flags {
     pub const HEARTBEAT_DROPPED: u32 = 1 << 8;
     /// Injected sensor fault: [`super::StateSample::sensor_xy_m`] is stuck or noisy.
     pub const SENSOR_FAULT: u32 = 1 << 9;
+    /// The run stopped on a fault (the model's or the loop's): the last sample of the run.
+    pub const FAULT: u32 = 1 << 10;
 }
 
 /// One instant of the emulated machine, as the solver publishes it. `repr(C)`, fixed size.
@@ -163,6 +165,12 @@ pub enum EventKind {
     ControllerHeartbeatLost,
     /// Controller heartbeats again after a loss.
     ControllerHeartbeatRestored,
+    /// The real-time model stopped the run: a quantity became non-finite or a penetration ran
+    /// away (`bearing`: of the body named, if it has one; the error's text is in the log's
+    /// summary).
+    ModelFault,
+    /// The abort-after-N overrun policy stopped the run (`value`: the overruns counted).
+    OverrunLimit,
 }
 
 /// An event of the run.

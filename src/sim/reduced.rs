@@ -82,13 +82,84 @@ pub enum ReducedError {
     #[error("squeeze film damper table: {0}")]
     Sfd(#[from] SfdError),
     /// The state became non-finite.
-    #[error("the real-time model's {quantity} became non-finite at t = {time_s:.6} s")]
+    #[error(
+        "the real-time model's {quantity} of the {body} became non-finite at t = {time_s:.6} s"
+    )]
     NonFinite {
-        /// Which quantity (and body).
+        /// Which quantity.
         quantity: &'static str,
+        /// Whose.
+        body: Body,
         /// Simulated time.
         time_s: f64,
     },
+    /// A journal went deeper into its bearing than any drop can ([`Options::max_penetration_m`]).
+    #[error(
+        "the real-time model's penetration |journal| - clearance of the {body} reached \
+         {:.3} mm, beyond rt.max_penetration_m = {:.3} mm, at t = {time_s:.6} s (a runaway)",
+        penetration_m * 1e3,
+        limit_m * 1e3
+    )]
+    Penetration {
+        /// The auxiliary bearing.
+        body: Body,
+        /// The penetration reached.
+        penetration_m: f64,
+        /// The limit.
+        limit_m: f64,
+        /// Simulated time.
+        time_s: f64,
+    },
+}
+
+/// A body of the real-time model, as its faults name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Body {
+    /// The rotor.
+    Rotor,
+    /// An auxiliary bearing (inner race, balls, thermal network), by index.
+    AuxiliaryBearing(usize),
+    /// An auxiliary bearing's outer race, by index.
+    OuterRace(usize),
+    /// A magnetic bearing, by index.
+    MagneticBearing(usize),
+    /// The magnetic bearings' DC bus.
+    Bus,
+}
+
+impl Body {
+    /// The bearing index, for the bodies that have one.
+    pub fn bearing(self) -> Option<usize> {
+        match self {
+            Body::AuxiliaryBearing(b) | Body::OuterRace(b) | Body::MagneticBearing(b) => Some(b),
+            Body::Rotor | Body::Bus => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Body {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let letter = |b: usize| ["A", "B"].get(b).copied().unwrap_or("?");
+        match *self {
+            Body::Rotor => f.write_str("rotor"),
+            Body::AuxiliaryBearing(b) => write!(f, "auxiliary bearing {}", letter(b)),
+            Body::OuterRace(b) => write!(f, "outer race of auxiliary bearing {}", letter(b)),
+            Body::MagneticBearing(b) => write!(f, "magnetic bearing {}", letter(b)),
+            Body::Bus => f.write_str("DC bus"),
+        }
+    }
+}
+
+impl ReducedError {
+    /// The body a fault of the running model names (`None` for errors of building it).
+    pub fn body(&self) -> Option<Body> {
+        match self {
+            ReducedError::NonFinite { body, .. } | ReducedError::Penetration { body, .. } => {
+                Some(*body)
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Rotor–inner-race line contact in series with the quasi-static ball set, tabulated: the
@@ -435,6 +506,7 @@ pub struct ReducedModel {
     thermal: ThermalNetwork,
     thermal_every_steps: u32,
     step_s: f64,
+    max_penetration_m: f64,
     free_substeps: u32,
     contact_substeps: u32,
     drive_torque_n_m: f64,
@@ -474,6 +546,8 @@ pub struct Options {
     pub kept_modes: usize,
     /// Thermal update interval.
     pub thermal_interval_s: f64,
+    /// Largest penetration before the step fails as runaway ([`ReducedError::Penetration`]).
+    pub max_penetration_m: f64,
 }
 
 impl Options {
@@ -490,6 +564,7 @@ impl Options {
             contact_substep_s: rt.contact_substep_s,
             kept_modes: rt.kept_modes,
             thermal_interval_s: rt.thermal_interval_s,
+            max_penetration_m: rt.max_penetration_m,
         }
     }
 }
@@ -627,6 +702,7 @@ impl ReducedModel {
                 line_contact_stiffness(f.length_m, b.young_modulus_pa, b.poisson_ratio)
             }),
             thermal,
+            max_penetration_m: options.max_penetration_m,
             thermal_every_steps: ((options.thermal_interval_s / options.step_s).round() as u32)
                 .max(1),
             step_s: options.step_s,
@@ -804,13 +880,17 @@ impl ReducedModel {
         [state.rotor[st.ix], state.rotor[st.iy]]
     }
 
-    /// Advances `state` by one step under `inputs`, filling `out`. Allocation-free.
+    /// Advances `state` by one step under `inputs`, filling `out`. Allocation-free. Fails on a
+    /// non-finite state or a penetration past the limit, before the step (a state set from
+    /// outside, refused before the step spreads a fault from the body it is in to the others)
+    /// or after it.
     pub fn step(
         &mut self,
         state: &mut State,
         inputs: &Inputs,
         out: &mut Outputs,
     ) -> Result<(), ReducedError> {
+        self.check_state(state)?;
         let n = self.n;
         let dt = self.step_s;
         // The bus, the drive and the magnetic bearings, held over the step.
@@ -902,25 +982,70 @@ impl ReducedModel {
             o.journal_xy_m = j;
             o.penetration_m = j[0].hypot(j[1]) - self.clearance_m;
         }
-        self.check_finite(state)
+        self.check_state(state)
     }
 
+    /// The state is finite and no journal is deeper than the limit; of two journals past it,
+    /// the deeper is named (a tilting rotor may take the other past too).
+    fn check_state(&self, state: &State) -> Result<(), ReducedError> {
+        self.check_finite(state)?;
+        let mut deepest = (0, f64::NEG_INFINITY);
+        for b in 0..BEARINGS {
+            let j = self.journal_xy_m(state, b);
+            let penetration_m = j[0].hypot(j[1]) - self.clearance_m;
+            if penetration_m > deepest.1 {
+                deepest = (b, penetration_m);
+            }
+        }
+        if deepest.1 > self.max_penetration_m {
+            return Err(ReducedError::Penetration {
+                body: Body::AuxiliaryBearing(deepest.0),
+                penetration_m: deepest.1,
+                limit_m: self.max_penetration_m,
+                time_s: state.time_s,
+            });
+        }
+        Ok(())
+    }
+
+    /// Moves the journal at auxiliary bearing `b` by `dxy_m`. Not part of the step: the
+    /// `[test_hooks]` use it to inject faults.
+    pub fn displace_journal(&self, state: &mut State, b: usize, dxy_m: [f64; 2]) {
+        let st = &self.stations[b];
+        state.rotor[st.ix] += dxy_m[0];
+        state.rotor[st.iy] += dxy_m[1];
+    }
+
+    /// The first non-finite quantity, looked for from the bodies that feed the others (bus,
+    /// magnetic bearings) to those that take from them, so that the body named is the one a
+    /// fault started in when it has already spread within the step.
     fn check_finite(&self, state: &State) -> Result<(), ReducedError> {
-        let bad = |quantity| {
+        let bad = |quantity, body| {
             Err(ReducedError::NonFinite {
                 quantity,
+                body,
                 time_s: state.time_s,
             })
         };
-        if !state.rotor.iter().all(|v| v.is_finite()) {
-            return bad("rotor displacement or velocity");
+        if !state.bus.voltage_v.is_finite() {
+            return bad("voltage", Body::Bus);
         }
-        if !(state.spin_speed_rad_s.is_finite() && state.spin_angle_rad.is_finite()) {
-            return bad("rotor spin");
+        for (a, axes) in state.amb.iter().enumerate() {
+            if !axes
+                .iter()
+                .all(|x| x.current_a.is_finite() && x.integral_m_s.is_finite())
+            {
+                return bad("coil current or integrator", Body::MagneticBearing(a));
+            }
         }
-        for b in &state.bearings {
+        for (i, b) in state.bearings.iter().enumerate() {
             if !b.inner_speed_rad_s.is_finite() {
-                return bad("inner-race spin");
+                return bad("inner-race spin", Body::AuxiliaryBearing(i));
+            }
+            if !(b.temperatures_c.iter().all(|v| v.is_finite())
+                && b.heat_j.iter().all(|v| v.is_finite()))
+            {
+                return bad("temperature or heat", Body::AuxiliaryBearing(i));
             }
             if !(b
                 .outer_xy_m
@@ -928,11 +1053,14 @@ impl ReducedModel {
                 .chain(&b.outer_v_m_s)
                 .all(|v| v.is_finite()))
             {
-                return bad("outer-race motion");
+                return bad("position or velocity", Body::OuterRace(i));
             }
-            if !b.temperatures_c.iter().all(|v| v.is_finite()) {
-                return bad("bearing temperature");
-            }
+        }
+        if !(state.spin_speed_rad_s.is_finite() && state.spin_angle_rad.is_finite()) {
+            return bad("spin", Body::Rotor);
+        }
+        if !state.rotor.iter().all(|v| v.is_finite()) {
+            return bad("displacement or velocity", Body::Rotor);
         }
         Ok(())
     }
