@@ -54,27 +54,22 @@ pub fn read_can_records(path: &Path) -> Result<Vec<CanRecord>, LogError> {
         path: path.to_path_buf(),
         cause,
     })?;
-    let mcap = |cause| LogError::Mcap {
-        path: path.to_path_buf(),
-        cause,
-    };
     let mut out = Vec::new();
-    for message in mcap::MessageStream::new(&bytes).map_err(mcap)? {
-        let message = message.map_err(mcap)?;
-        let topic = message.channel.topic.as_str();
+    super::read::for_each_message(path, &bytes, |message| {
+        let topic = message.topic;
         let direction = match topic {
             TOPIC_CAN_RX => CanDirection::Rx,
             TOPIC_CAN_TX => CanDirection::Tx,
-            _ => continue,
+            _ => return Ok(()),
         };
         let bad = |reason: String| LogError::BadMessage {
             path: path.to_path_buf(),
             topic: topic.to_string(),
             sequence: message.sequence,
-            log_time_ns: message.log_time,
+            log_time_ns: message.log_time_ns,
             reason,
         };
-        let m: CanMsg = serde_json::from_slice(&message.data).map_err(|e| bad(e.to_string()))?;
+        let m: CanMsg = serde_json::from_slice(message.data).map_err(|e| bad(e.to_string()))?;
         let data = data_bytes(&m).map_err(bad)?;
         out.push(CanRecord {
             direction,
@@ -88,7 +83,8 @@ pub fn read_can_records(path: &Path) -> Result<Vec<CanRecord>, LogError> {
                 data,
             },
         });
-    }
+        Ok(())
+    })?;
     Ok(out)
 }
 

@@ -46,6 +46,24 @@ pub enum LogError {
         /// Why it is rejected.
         reason: String,
     },
+    /// A chunk declares more uncompressed bytes than a run log's chunk can hold (a corrupt
+    /// file: the mcap crate would allocate the declared size before reading).
+    #[error(
+        "{path}: chunk {chunk} (messages from log time {start_ns} ns) declares {declared_bytes} \
+         uncompressed bytes, more than the {limit_bytes} a run log's chunk can hold"
+    )]
+    OversizedChunk {
+        /// The file.
+        path: PathBuf,
+        /// Index of the chunk in the file (0 for the first).
+        chunk: usize,
+        /// Its first message's log time.
+        start_ns: u64,
+        /// Its declared uncompressed size.
+        declared_bytes: u64,
+        /// The limit, [`read::MAX_CHUNK_BYTES`].
+        limit_bytes: u64,
+    },
     /// The logger thread could not be started.
     #[error("cannot start the logger thread: {cause}")]
     Thread {

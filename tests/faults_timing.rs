@@ -1,0 +1,178 @@
+//! Timing faults (issue 10): the `slow_step` test hook makes every 50th step of a 1 kHz real-time
+//! run sleep 5 ms (five periods), with the reference controller on the in-process bus, under
+//! each overrun policy. The tests assert counts, never wall-clock speed (timing on a shared
+//! machine is noisy: every bound is an "at least", except the abort policy's exact count).
+//!
+//! `cargo test --release --test faults_timing -- --nocapture` prints the counts.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use serde_json::Value;
+use touchdown::config::PAPER_TOML;
+
+const RATE_HZ: f64 = 1000.0;
+const DURATION_S: f64 = 0.5;
+const EVERY_STEPS: u64 = 50;
+const SLEEP_MS: f64 = 5.0;
+/// Steps of the run, and slow steps among them (steps 49, 99, ..., 499).
+const STEPS: u64 = 500;
+const SLOW_STEPS: u64 = STEPS / EVERY_STEPS;
+
+struct Run {
+    code: i32,
+    report: Value,
+    stderr: String,
+    log: std::path::PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+/// One real-time run at a time: parallel runs would overrun on each other's account.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// A real-time run at 1 kHz with the slow-step hook and `overrun` as `[rt.overrun]`.
+fn emulate(overrun: &str) -> Run {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("machine.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "{PAPER_TOML}\n[rt.overrun]\n{overrun}\n\n[test_hooks.slow_step]\n\
+             every_steps = {EVERY_STEPS}\nsleep_ms = {SLEEP_MS}\n"
+        ),
+    )
+    .expect("write config");
+    let log = dir.path().join("run.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .arg("emulate")
+        .args(["--json", "--no-publish", "--rate-hz", &RATE_HZ.to_string()])
+        .args(["--duration-s", &DURATION_S.to_string(), "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&log)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run emulate");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    Run {
+        code: out.status.code().unwrap_or(-1),
+        report: serde_json::from_str(stdout.trim()).unwrap_or(Value::Null),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        log,
+        _dir: dir,
+    }
+}
+
+fn count(v: &Value) -> u64 {
+    v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))
+}
+
+/// The log opens with the Python `mcap` reader, has its summary, one timing record per step
+/// run, and its last state sample at `sim_time_s`.
+fn assert_log_complete(log: &Path, steps: u64, sim_time_s: f64) -> Value {
+    let check = common::check_mcap(log);
+    assert_eq!(check["bad_json"], 0, "{check}");
+    assert_eq!(check["counts"]["/rt/timing"], steps, "{check}");
+    let metadata = check["metadata"].as_array().expect("metadata");
+    assert!(metadata.iter().any(|m| m == "touchdown.summary"), "{check}");
+    let rotor = touchdown::log::read::read_topics(log, &["/rotor/state", "/events"])
+        .expect("the crate's reader opens the log");
+    let last = rotor["/rotor/state"].last().expect("state samples");
+    let t = last.value["time_s"].as_f64().expect("time");
+    assert!(
+        (t - sim_time_s).abs() < 1e-9,
+        "last state at {t} s, run ended at {sim_time_s} s"
+    );
+    check
+}
+
+/// Catch-up: every step is taken (model time stays tied to the wall clock: no tick dropped),
+/// each slow step overruns, and the overruns are counted and reported.
+#[test]
+fn catch_up_takes_every_step_and_counts_the_overruns() {
+    let run = emulate("kind = \"catch_up\"");
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let t = &run.report["timing"];
+    let overruns = count(&t["overruns"]);
+    println!(
+        "catch_up: steps {}, overruns {overruns}, skipped {}",
+        t["steps"], t["skipped_ticks"]
+    );
+    assert_eq!(count(&t["steps"]), STEPS, "{t}");
+    assert_eq!(count(&t["skipped_ticks"]), 0, "{t}");
+    assert!(overruns >= SLOW_STEPS, "{t}");
+    assert!((run.report["sim_time_s"].as_f64().expect("sim") - DURATION_S).abs() < 1e-9);
+    assert!(
+        t["wall_s"].as_f64().expect("wall") >= DURATION_S * 0.99,
+        "{t}"
+    );
+    assert_log_complete(&run.log, STEPS, DURATION_S);
+}
+
+/// Skip: each slow step drops the ticks it covered (at least 5 of 1 ms for a 5 ms sleep), so
+/// the run's steps are fewer than the ticks it spanned by the skipped count it reports.
+#[test]
+fn skip_drops_the_missed_ticks_and_reports_them() {
+    let run = emulate("kind = \"skip\"");
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let t = &run.report["timing"];
+    let skipped = count(&t["skipped_ticks"]);
+    println!(
+        "skip: steps {}, overruns {}, skipped {skipped}",
+        t["steps"], t["overruns"]
+    );
+    assert_eq!(count(&t["steps"]), STEPS, "{t}");
+    assert!(count(&t["overruns"]) >= SLOW_STEPS, "{t}");
+    let per_slow = (SLEEP_MS * 1e-3 * RATE_HZ) as u64;
+    assert!(skipped >= SLOW_STEPS * per_slow, "{t}");
+    // The ticks spanned are the steps and the skipped ticks: the wall clock ran at least that.
+    let ticks = STEPS + skipped;
+    assert!(
+        t["wall_s"].as_f64().expect("wall") >= (ticks - 1) as f64 / RATE_HZ * 0.99,
+        "{t}"
+    );
+    assert_log_complete(&run.log, STEPS, DURATION_S);
+}
+
+/// Abort after 3: the first slow step (index 49) overruns and so do the catch-up steps after
+/// it, and the run stops at exactly 3 overruns with an error that says so, a finalized log
+/// ending on the last step, and `EMU_HEARTBEAT.State = fault` seen by the controller.
+#[test]
+fn abort_after_n_stops_at_exactly_n_overruns() {
+    let limit = 3;
+    let run = emulate(&format!("kind = \"abort_after\"\nlimit = {limit}"));
+    assert_ne!(run.code, 0, "the run must fail");
+    let t = &run.report["timing"];
+    let steps = count(&t["steps"]);
+    println!(
+        "abort_after {limit}: steps {steps}, overruns {}",
+        t["overruns"]
+    );
+    assert_eq!(count(&t["overruns"]), limit, "{t}");
+    // Not before the first slow step; at the latest when it and the catch-up steps after it
+    // have overrun `limit` times.
+    assert!(
+        (EVERY_STEPS..=EVERY_STEPS + limit - 1).contains(&steps),
+        "{steps} steps"
+    );
+    let error = run.report["error"].as_str().expect("an error");
+    let expected = format!(
+        "aborted at step {}: {limit} overruns reached the limit of the abort-after-{limit} policy",
+        steps - 1
+    );
+    assert_eq!(error, expected);
+    assert!(run.stderr.contains(&expected), "{}", run.stderr);
+    let sim = run.report["sim_time_s"].as_f64().expect("sim");
+    assert!((sim - steps as f64 / RATE_HZ).abs() < 1e-9, "{sim}");
+    assert_log_complete(&run.log, steps, sim);
+    let events = touchdown::log::read::read_topics(&run.log, &["/events"]).expect("events");
+    let last = &events["/events"].last().expect("events").value;
+    assert_eq!(last["kind"], "overrun_limit", "{last}");
+    assert_eq!(last["value"].as_f64(), Some(limit as f64), "{last}");
+    assert_eq!(run.report["controller"]["emulator_state"], "fault");
+}
