@@ -3,7 +3,7 @@
 //! candump parser and the run-log reader behind replay — and each asserts that no input
 //! panics and that every rejection comes with a message.
 //!
-//! Cases per target: `TOUCHDOWN_FUZZ_CASES` (default 1500; the replay model check runs on one
+//! Cases per target: `TOUCHDOWN_FUZZ_CASES` (default 5000; the replay model check runs on one
 //! case in 50 of the mutated logs). Each target prints how many inputs it tried:
 //! `cargo test --release --test fuzz -- --nocapture`. Inputs that once panicked are kept as
 //! regression cases at the end of the file.
@@ -31,7 +31,7 @@ fn cases() -> u32 {
     std::env::var("TOUCHDOWN_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1500)
+        .unwrap_or(5000)
 }
 
 /// A deterministic runner (the same inputs in every run) that does not write regression files.
@@ -321,7 +321,10 @@ fn fuzz_candump_parser() {
 /// A small real run log: 50 ms in real time with the reference controller on the loopback
 /// bus and the power lost at 20 ms, so that it has state, events, commands and CAN frames.
 fn small_run_log(path: &Path) {
-    let config = MachineConfig::paper().expect("paper machine");
+    let mut config = MachineConfig::paper().expect("paper machine");
+    // Not mlockall: it would stay on for the whole test process and fault in every buffer.
+    config.rt.lock_memory = false;
+    config.rt.fifo_priority = None;
     let mut scenario = Scenario::load_or_default(None).expect("scenario");
     scenario.duration_s = 0.05;
     for e in &mut scenario.events {
