@@ -263,6 +263,7 @@ fn emu_state(s: &StateSample, heartbeat_lost: bool) -> EmuState {
         && s.flags & flags::AMPLIFIERS_ENABLED != 0
         && s.flags & flags::LEVITATION_ENABLED != 0;
     match (heartbeat_lost, contact, supported) {
+        _ if s.flags & flags::FAULT != 0 => EmuState::Fault,
         (true, _, _) => EmuState::Fault,
         _ if s.step == 0 => EmuState::Init,
         (false, true, _) => EmuState::OnBearings,
@@ -518,6 +519,8 @@ impl<'a> Bridge<'a> {
         for i in 0..self.slow.len() {
             let kind = self.slow[i].kind;
             let damage = self.damage.filter(|_| kind == MessageKind::EmuAbDamage);
+            // The run's fault is on the bus at once, whatever the heartbeat's cadence.
+            let fault_now = has(flags::FAULT) && kind == MessageKind::EmuHeartbeat;
             if kind == MessageKind::EmuAbDamage {
                 // At its cycle time while a touchdown is open, at once when it closes; then
                 // silent, so that the next drop's damage starts afresh.
@@ -527,7 +530,7 @@ impl<'a> Bridge<'a> {
                 } else if !self.slow[i].due(now) {
                     continue;
                 }
-            } else if !self.slow[i].due(now) {
+            } else if !(self.slow[i].due(now) || fault_now) {
                 continue;
             }
             let message = match kind {
