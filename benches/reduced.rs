@@ -1,7 +1,8 @@
 //! The real-time step: the reduced model free-running at the paper machine's default `[rt]`
 //! set-up (10 kHz), levitated and in the coast on the auxiliary bearings after power loss; and
 //! the emulator's whole step (timeline, observers, state sample). Goal: ≥ 50× faster than real
-//! time, i.e. ≤ 2 µs per 100 µs step.
+//! time, i.e. ≤ 2 µs per 100 µs step. Also the inner-race fatigue count's work for 1000 steps
+//! of the whirl (its own thread).
 
 use std::hint::black_box;
 
@@ -11,6 +12,7 @@ use touchdown::emulator::{Emulator, Outbox};
 use touchdown::rt::sample::{Event, ThermalSample};
 use touchdown::scenario::Scenario;
 use touchdown::sim::reduced::{Inputs, Options, Outputs, ReducedModel};
+use touchdown::sim::reduced_fatigue::{FatigueSample, ReducedFatigue};
 
 struct Discard;
 
@@ -86,6 +88,28 @@ fn bench(c: &mut Criterion) {
     }
     c.bench_function("emulator_step_in_contact", |b| {
         b.iter(|| emulator.step(black_box(&mut sink)))
+    });
+    // The fatigue count's work per step in the whirl (off the solver thread): 0.1 s of the
+    // coast's steps, counted from a fresh race and compacted every 100 ms as the emulator does.
+    let Ok(mut fatigue) = ReducedFatigue::new(&config) else {
+        eprintln!("cannot set the fatigue count up");
+        return;
+    };
+    let mut state = start.clone();
+    let samples: Vec<FatigueSample> = (0..1000)
+        .map_while(|_| {
+            model.step(&mut state, &off, &mut out).ok()?;
+            Some(FatigueSample::of(&state, &out))
+        })
+        .collect();
+    c.bench_function("fatigue_count_step_in_contact", |b| {
+        b.iter(|| {
+            fatigue.reset();
+            for s in &samples {
+                let _ = fatigue.push(black_box(s));
+            }
+            fatigue.compact();
+        })
     });
 }
 

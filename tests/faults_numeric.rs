@@ -139,9 +139,11 @@ fn assert_stopped_on_fault(run: &Run, words: &[&str], injected_s: f64) -> f64 {
         "last state at {last_t} s, fault at {t} s"
     );
     assert_eq!(last["step"].as_f64(), Some((t / STEP_S).round()), "{last}");
+    // The fault is the run's last event but for the fatigue count's closing of the open
+    // touchdown, which comes as the run ends.
     let fault = log["events"]
         .as_array()
-        .and_then(|e| e.last())
+        .and_then(|e| e.iter().rev().find(|e| e["kind"] != "touchdown_damage"))
         .cloned()
         .unwrap_or(Value::Null);
     assert_eq!(fault["kind"], "model_fault", "{log}");
