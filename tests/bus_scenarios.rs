@@ -4,12 +4,13 @@
 //! The frame counts of both ends agree (the loopback bus loses nothing) and the run log holds
 //! every frame the bridge sent and received.
 
+mod common;
+
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use touchdown::config::MachineConfig;
-use touchdown::emulator::run::{CanBus, RunOptions, RunReport, run};
-use touchdown::log::run_log::RunMeta;
+use touchdown::emulator::run::{RunReport, run};
 use touchdown::rig::controller::Fault;
 use touchdown::scenario::Scenario;
 
@@ -27,23 +28,8 @@ fn scenarios() -> Vec<PathBuf> {
 fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
     let config = MachineConfig::paper().expect("paper machine");
     let scenario = Scenario::load_or_default(Some(path)).expect("scenario");
-    let options = RunOptions {
-        virtual_time: false,
-        log_path: log.to_path_buf(),
-        meta: RunMeta {
-            config_toml: toml::to_string(&config).expect("config TOML"),
-            scenario_toml: toml::to_string(&scenario).expect("scenario TOML"),
-            attachments: Vec::new(),
-            rate_hz: config.rt.rate_hz,
-            virtual_time: false,
-            command_line: "tests/bus_scenarios.rs".into(),
-            can_bus: Some("loopback".into()),
-        },
-        publish: false,
-        can: Some(CanBus::Loopback {
-            controller: Some(fault),
-        }),
-    };
+    let options =
+        common::loopback_run_options(&config, &scenario, log, fault, "tests/bus_scenarios.rs");
     let report = run(&config, &scenario, &options).expect("run");
     (scenario, report)
 }
@@ -223,23 +209,13 @@ fn each_drops_damage_reaches_the_controller_and_the_life_left_follows() {
     let scenario = Scenario::load_or_default(Some(&path))
         .expect("scenario")
         .repeated(3);
-    let options = RunOptions {
-        virtual_time: false,
-        log_path: log.clone(),
-        meta: RunMeta {
-            config_toml: toml::to_string(&config).expect("config TOML"),
-            scenario_toml: toml::to_string(&scenario).expect("scenario TOML"),
-            attachments: Vec::new(),
-            rate_hz: config.rt.rate_hz,
-            virtual_time: false,
-            command_line: "tests/bus_scenarios.rs".into(),
-            can_bus: Some("loopback".into()),
-        },
-        publish: false,
-        can: Some(CanBus::Loopback {
-            controller: Some(Fault::None),
-        }),
-    };
+    let options = common::loopback_run_options(
+        &config,
+        &scenario,
+        &log,
+        Fault::None,
+        "tests/bus_scenarios.rs",
+    );
     let report = run(&config, &scenario, &options).expect("run");
     let fatigue = &report.fatigue;
     println!("{}", serde_json::to_string(fatigue).expect("JSON"));

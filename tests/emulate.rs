@@ -4,51 +4,24 @@
 
 mod common;
 
-use std::io::Read;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use touchdown::log::read::read_raw_topics;
 use touchdown::log::run_log::{TOPIC_CONTACT, TOPIC_EVENTS, TOPIC_ROTOR, TOPIC_SFD, TOPIC_THERMAL};
 
-/// A per-checkout, per-test iceoryx2 prefix, so parallel test runs do not share services.
 fn prefix(test: &str) -> String {
-    let mut h: u32 = 0x811c_9dc5;
-    for b in env!("CARGO_MANIFEST_DIR").bytes() {
-        h = (h ^ u32::from(b)).wrapping_mul(0x0100_0193);
-    }
-    format!("td{h:08x}_{test}_")
+    common::iox2_prefix(test)
 }
 
 fn emulate(args: &[&str], prefix: &str) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_touchdown"));
-    c.arg("emulate")
-        .args(args)
-        .env("TOUCHDOWN_IOX2_PREFIX", prefix)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+    let mut c = common::touchdown_command(&["emulate"], prefix);
+    c.args(args);
     c
 }
 
-fn finish(mut child: Child, limit: Duration) -> (i32, String, String) {
-    let started = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().expect("wait") {
-            let mut out = String::new();
-            let mut err = String::new();
-            child.stdout.take().map(|mut s| s.read_to_string(&mut out));
-            child.stderr.take().map(|mut s| s.read_to_string(&mut err));
-            return (status.code().unwrap_or(-1), out, err);
-        }
-        if started.elapsed() > limit {
-            let _ = child.kill();
-            panic!("the process did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
+use common::finish;
 
 fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))

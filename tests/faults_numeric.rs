@@ -12,7 +12,6 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 use serde_json::Value;
 use touchdown::config::{MachineConfig, PAPER_TOML};
@@ -49,54 +48,12 @@ print(json.dumps({
 "#;
 
 fn read_log(path: &Path) -> Value {
-    let out = Command::new(common::oracle_python())
-        .args(["-c", READ_LOG_PY])
-        .arg(path)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "Python mcap could not read {}: {}",
-        path.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
-}
-
-/// What a run of `touchdown emulate` left.
-struct Run {
-    code: i32,
-    report: Value,
-    stderr: String,
-    log: std::path::PathBuf,
-    _dir: tempfile::TempDir,
+    common::python_json(&["-c", READ_LOG_PY], path)
 }
 
 /// `touchdown emulate --json` on the paper's machine with `extra` appended to its file.
-fn emulate(extra: &str, args: &[&str]) -> Run {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("machine.toml");
-    std::fs::write(&config, format!("{PAPER_TOML}\n{extra}")).expect("write config");
-    let log = dir.path().join("run.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
-        .arg("emulate")
-        .args(args)
-        .args(["--json", "--no-publish", "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&log)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run emulate");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let report = serde_json::from_str(stdout.trim()).unwrap_or(Value::Null);
-    Run {
-        code: out.status.code().unwrap_or(-1),
-        report,
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        log,
-        _dir: dir,
-    }
+fn emulate(extra: &str, args: &[&str]) -> common::EmulateRun {
+    common::emulate_paper_with(extra, args)
 }
 
 /// The simulated time an error message gives ("... at t = 0.100000 s ...").
@@ -114,7 +71,7 @@ fn error_time_s(message: &str) -> f64 {
 /// report and in the log's summary) naming `words` and a time within one step after
 /// `injected_s`; the log finalized, its last state sample and its last event at that time.
 /// Returns the fault's time.
-fn assert_stopped_on_fault(run: &Run, words: &[&str], injected_s: f64) -> f64 {
+fn assert_stopped_on_fault(run: &common::EmulateRun, words: &[&str], injected_s: f64) -> f64 {
     assert_ne!(run.code, 0, "the run must fail: {}", run.stderr);
     let error = run.report["error"]
         .as_str()

@@ -5,51 +5,18 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use touchdown::log::read::read_raw_topics;
 use touchdown::log::run_log::{TOPIC_ROTOR, TOPIC_TIMING};
 
-/// A per-checkout, per-test iceoryx2 prefix, so parallel test runs do not share services.
 fn prefix(test: &str) -> String {
-    let mut h: u32 = 0x811c_9dc5;
-    for b in env!("CARGO_MANIFEST_DIR").bytes() {
-        h = (h ^ u32::from(b)).wrapping_mul(0x0100_0193);
-    }
-    format!("td{h:08x}_fp_{test}_")
+    common::iox2_prefix(&format!("fp_{test}"))
 }
 
-fn touchdown(args: &[&str], prefix: &str) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_touchdown"));
-    c.args(args)
-        .env("TOUCHDOWN_IOX2_PREFIX", prefix)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    c
-}
-
-/// Waits for `child` within a watchdog's limit: exit code, stdout, stderr.
-fn finish(mut child: Child, limit: Duration) -> (i32, String, String) {
-    let started = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().expect("wait") {
-            let mut out = String::new();
-            let mut err = String::new();
-            child.stdout.take().map(|mut s| s.read_to_string(&mut out));
-            child.stderr.take().map(|mut s| s.read_to_string(&mut err));
-            return (status.code().unwrap_or(-1), out, err);
-        }
-        if started.elapsed() > limit {
-            let _ = child.kill();
-            panic!("the process did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
+use common::{finish, touchdown_command as touchdown};
 
 /// A child process killed (SIGKILL) and reaped when dropped, so a failing test leaves no
 /// emulator behind.

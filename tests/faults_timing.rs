@@ -8,10 +8,8 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 use serde_json::Value;
-use touchdown::config::PAPER_TOML;
 
 const RATE_HZ: f64 = 1000.0;
 const DURATION_S: f64 = 0.5;
@@ -21,51 +19,26 @@ const SLEEP_MS: f64 = 5.0;
 const STEPS: u64 = 500;
 const SLOW_STEPS: u64 = STEPS / EVERY_STEPS;
 
-struct Run {
-    code: i32,
-    report: Value,
-    stderr: String,
-    log: std::path::PathBuf,
-    _dir: tempfile::TempDir,
-}
-
 /// One real-time run at a time: parallel runs would overrun on each other's account.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// A real-time run at 1 kHz with the slow-step hook and `overrun` as `[rt.overrun]`.
-fn emulate(overrun: &str) -> Run {
+fn emulate(overrun: &str) -> common::EmulateRun {
     let _one = SERIAL
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let dir = tempfile::tempdir().expect("temp dir");
-    let config = dir.path().join("machine.toml");
-    std::fs::write(
-        &config,
-        format!(
-            "{PAPER_TOML}\n[rt.overrun]\n{overrun}\n\n[test_hooks.slow_step]\n\
+    common::emulate_paper_with(
+        &format!(
+            "[rt.overrun]\n{overrun}\n\n[test_hooks.slow_step]\n\
              every_steps = {EVERY_STEPS}\nsleep_ms = {SLEEP_MS}\n"
         ),
+        &[
+            "--rate-hz",
+            &RATE_HZ.to_string(),
+            "--duration-s",
+            &DURATION_S.to_string(),
+        ],
     )
-    .expect("write config");
-    let log = dir.path().join("run.mcap");
-    let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
-        .arg("emulate")
-        .args(["--json", "--no-publish", "--rate-hz", &RATE_HZ.to_string()])
-        .args(["--duration-s", &DURATION_S.to_string(), "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&log)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run emulate");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    Run {
-        code: out.status.code().unwrap_or(-1),
-        report: serde_json::from_str(stdout.trim()).unwrap_or(Value::Null),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-        log,
-        _dir: dir,
-    }
 }
 
 fn count(v: &Value) -> u64 {

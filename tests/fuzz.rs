@@ -8,6 +8,8 @@
 //! `cargo test --release --test fuzz -- --nocapture`. Inputs that once panicked are kept as
 //! regression cases at the end of the file.
 
+mod common;
+
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -16,11 +18,11 @@ use proptest::test_runner::{Config, TestRunner};
 
 use touchdown::can::{Frame, Protocol};
 use touchdown::config::{MachineConfig, PAPER_TOML, Source};
-use touchdown::emulator::run::{CanBus, RunOptions, run};
+use touchdown::emulator::run::run;
 use touchdown::log::can_frames::read_can_records;
 use touchdown::log::candump::{Line, import, parse_line};
 use touchdown::log::read::{metadata, read_raw_topics, run_config};
-use touchdown::log::run_log::{RunMeta, TOPIC_EVENTS, TOPIC_ROTOR};
+use touchdown::log::run_log::{TOPIC_EVENTS, TOPIC_ROTOR};
 use touchdown::replay::send::Schedule;
 use touchdown::replay::verify::verify;
 use touchdown::rig::controller::Fault;
@@ -330,23 +332,8 @@ fn small_run_log(path: &Path) {
     for e in &mut scenario.events {
         e.at_s = 0.02;
     }
-    let options = RunOptions {
-        virtual_time: false,
-        log_path: path.to_path_buf(),
-        meta: RunMeta {
-            config_toml: toml::to_string(&config).expect("config TOML"),
-            scenario_toml: toml::to_string(&scenario).expect("scenario TOML"),
-            attachments: Vec::new(),
-            rate_hz: config.rt.rate_hz,
-            virtual_time: false,
-            command_line: "tests/fuzz.rs".into(),
-            can_bus: Some("loopback".into()),
-        },
-        publish: false,
-        can: Some(CanBus::Loopback {
-            controller: Some(Fault::None),
-        }),
-    };
+    let options =
+        common::loopback_run_options(&config, &scenario, path, Fault::None, "tests/fuzz.rs");
     run(&config, &scenario, &options).expect("the seed run");
 }
 

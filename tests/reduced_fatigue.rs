@@ -58,6 +58,17 @@ fn ball_load_table_matches_the_quasi_static_ball() {
 /// A synthetic touchdown: the inner race spinning up, its offset from the outer race turning
 /// backward (a whirl) at a load that grows and falls, sampled every `dt_s` for `duration_s`.
 fn synthetic_drop(counter: &mut ReducedFatigue, dt_s: f64, duration_s: f64, turn_rad: f64) {
+    synthetic_drop_compacted(counter, dt_s, duration_s, turn_rad, None);
+}
+
+/// [`synthetic_drop`], compacting the count every `compact_every` samples.
+fn synthetic_drop_compacted(
+    counter: &mut ReducedFatigue,
+    dt_s: f64,
+    duration_s: f64,
+    turn_rad: f64,
+    compact_every: Option<u64>,
+) {
     let cage_ratio = bearing().cage_ratio;
     let steps = (duration_s / dt_s).round() as u64;
     for k in 0..=steps {
@@ -82,6 +93,9 @@ fn synthetic_drop(counter: &mut ReducedFatigue, dt_s: f64, duration_s: f64, turn
                 bearings: [at, at],
             })
             .expect("finite sample");
+        if compact_every.is_some_and(|n| k % n == 0) {
+            counter.compact();
+        }
     }
 }
 
@@ -120,31 +134,7 @@ fn compacting_the_count_keeps_the_damage() {
     let mut whole = ReducedFatigue::new(&config).expect("count");
     synthetic_drop(&mut whole, 1e-4, 0.05, 0.0);
     let mut compacted = ReducedFatigue::new(&config).expect("count");
-    let cage_ratio = bearing().cage_ratio;
-    for k in 0..=500u64 {
-        let t = k as f64 * 1e-4;
-        let inner_angle_rad = 600.0 * t + 4000.0 * t * t;
-        let direction_rad = -40.0 * t;
-        let magnitude_m = 25e-6 * (PI * t / 0.05).sin().max(0.0) + 2e-6;
-        let at = BearingLoad {
-            inner_angle_rad: inner_angle_rad.rem_euclid(TAU),
-            cage_angle_rad: (cage_ratio * inner_angle_rad).rem_euclid(TAU),
-            inner_speed_rad_s: 600.0 + 8000.0 * t,
-            inner_offset_m: [
-                magnitude_m * direction_rad.cos(),
-                magnitude_m * direction_rad.sin(),
-            ],
-        };
-        compacted
-            .push(&FatigueSample {
-                time_s: t,
-                bearings: [at, at],
-            })
-            .expect("finite sample");
-        if k % 37 == 0 {
-            compacted.compact();
-        }
-    }
+    synthetic_drop_compacted(&mut compacted, 1e-4, 0.05, 0.0, Some(37));
     let (a, b) = (
         whole.summaries()[0].clone(),
         compacted.summaries()[0].clone(),

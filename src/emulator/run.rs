@@ -279,9 +279,10 @@ pub fn run(
     scenario: &Scenario,
     options: &RunOptions,
 ) -> Result<RunReport, RunError> {
+    crate::rt::thread::fix_malloc_thresholds();
+    crate::rt::thread::disable_transparent_huge_pages();
     let (commands_tx, commands) = bounded::<Command>(COMMAND_QUEUE);
     let emulator = Emulator::new(config, scenario)?;
-    crate::rt::thread::fix_malloc_thresholds();
     let stop = StopFlag::register().map_err(|cause| RunError::Os {
         what: "installing the SIGINT/SIGTERM handlers",
         cause,

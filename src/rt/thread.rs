@@ -107,6 +107,17 @@ pub fn fix_malloc_thresholds() -> bool {
     unsafe { libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) == 1 }
 }
 
+/// Opts the process out of transparent huge pages (`prctl(PR_SET_THP_DISABLE)`, Linux 3.15).
+/// Where the kernel's THP mode is `always` (the vcan guest's), khugepaged later collapses a
+/// partly used 2 MiB range of a large buffer into one huge page: resident memory steps by
+/// 2 MiB at a time over the first drop cycles of a run, and the collapse takes the page-table
+/// lock the solver's page walks need (THP is a known source of latency spikes for real-time
+/// processes). Returns whether the kernel accepted it.
+pub fn disable_transparent_huge_pages() -> bool {
+    // SAFETY: prctl with PR_SET_THP_DISABLE takes integers only.
+    unsafe { libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0) == 0 }
+}
+
 /// Touches [`PREFAULT_STACK_BYTES`] of the calling thread's stack, so that its pages are mapped
 /// (and, after `mlockall`, locked) before the loop starts instead of faulting in it.
 #[inline(never)]

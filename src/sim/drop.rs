@@ -974,6 +974,18 @@ pub struct WhirlTracker {
     whirl_onset_s: Option<f64>,
 }
 
+impl DropSummary {
+    /// Each bearing's fatigue count, and the drops to failure of the weakest (eq. 58).
+    pub fn set_fatigue(&mut self, fatigue: Vec<FatigueSummary>) {
+        self.drops_to_failure = fatigue
+            .iter()
+            .map(|f| f.drops_to_failure)
+            .filter(|d| d.is_finite())
+            .min_by(f64::total_cmp);
+        self.fatigue = fatigue;
+    }
+}
+
 impl WhirlTracker {
     /// A tracker for `bearings` bearings judging the window from `window_start_s` on.
     pub fn new(bearings: usize, window_start_s: f64) -> Self {
@@ -1162,12 +1174,6 @@ where
     }
     let mut summary = tracker.finish(&sample, taken);
     summary.outer_race_mass_scaling_kg = system.max_film_mass_scaling_kg;
-    summary.fatigue = fatigue.iter().map(InnerRaceFatigue::finish).collect();
-    summary.drops_to_failure = summary
-        .fatigue
-        .iter()
-        .map(|f| f.drops_to_failure)
-        .filter(|d| d.is_finite())
-        .min_by(f64::total_cmp);
+    summary.set_fatigue(fatigue.iter().map(InnerRaceFatigue::finish).collect());
     Ok((summary, y))
 }

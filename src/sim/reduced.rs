@@ -1667,13 +1667,7 @@ pub fn drop_summary(
     }
     run.steps = steps;
     let mut summary = tracker.finish(&sample, steps);
-    summary.fatigue = fatigue.summaries().into();
-    summary.drops_to_failure = summary
-        .fatigue
-        .iter()
-        .map(|f| f.drops_to_failure)
-        .filter(|d| d.is_finite())
-        .min_by(f64::total_cmp);
+    summary.set_fatigue(fatigue.summaries().into());
     Ok((summary, run))
 }
 

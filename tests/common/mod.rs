@@ -58,8 +58,126 @@ pub fn oracle_python() -> PathBuf {
 
 /// Runs `scripts/check_mcap.py FILE` with the independent Python `mcap` reader.
 pub fn check_mcap(path: &std::path::Path) -> serde_json::Value {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/check_mcap.py");
+    python_json(&[&script.to_string_lossy()], path)
+}
+
+/// Options of a real-time run in this process with the reference supervisor (misbehaving as
+/// `fault`) on the in-process loopback bus, logged to `log`, not published.
+pub fn loopback_run_options(
+    config: &touchdown::config::MachineConfig,
+    scenario: &touchdown::scenario::Scenario,
+    log: &std::path::Path,
+    fault: touchdown::rig::controller::Fault,
+    command_line: &str,
+) -> touchdown::emulator::run::RunOptions {
+    use touchdown::emulator::run::{CanBus, RunOptions};
+    use touchdown::log::run_log::RunMeta;
+    RunOptions {
+        virtual_time: false,
+        log_path: log.to_path_buf(),
+        meta: RunMeta {
+            config_toml: toml::to_string(config).expect("config TOML"),
+            scenario_toml: toml::to_string(scenario).expect("scenario TOML"),
+            attachments: Vec::new(),
+            rate_hz: config.rt.rate_hz,
+            virtual_time: false,
+            command_line: command_line.into(),
+            can_bus: Some("loopback".into()),
+        },
+        publish: false,
+        can: Some(CanBus::Loopback {
+            controller: Some(fault),
+        }),
+    }
+}
+
+/// A per-checkout, per-test iceoryx2 prefix, so parallel test runs do not share services.
+pub fn iox2_prefix(test: &str) -> String {
+    let mut h: u32 = 0x811c_9dc5;
+    for b in env!("CARGO_MANIFEST_DIR").bytes() {
+        h = (h ^ u32::from(b)).wrapping_mul(0x0100_0193);
+    }
+    format!("td{h:08x}_{test}_")
+}
+
+/// `touchdown ARGS` from the repository root with the iceoryx2 `prefix`, its output piped.
+pub fn touchdown_command(args: &[&str], prefix: &str) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_touchdown"));
+    c.args(args)
+        .env("TOUCHDOWN_IOX2_PREFIX", prefix)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    c
+}
+
+/// Waits for `child` within a watchdog's limit (killed past it): exit code, stdout, stderr.
+pub fn finish(mut child: std::process::Child, limit: std::time::Duration) -> (i32, String, String) {
+    use std::io::Read;
+    let started = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            let mut out = String::new();
+            let mut err = String::new();
+            child.stdout.take().map(|mut s| s.read_to_string(&mut out));
+            child.stderr.take().map(|mut s| s.read_to_string(&mut err));
+            return (status.code().unwrap_or(-1), out, err);
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            panic!("the process did not finish within {limit:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// What a run of `touchdown emulate --json` left: exit code, report, stderr, its log (in a
+/// temporary directory that lives as long as this).
+pub struct EmulateRun {
+    pub code: i32,
+    pub report: serde_json::Value,
+    pub stderr: String,
+    pub log: PathBuf,
+    _dir: tempfile::TempDir,
+}
+
+/// `touchdown emulate --json --no-publish ARGS` on the paper's machine with `extra` appended
+/// to its file.
+pub fn emulate_paper_with(extra: &str, args: &[&str]) -> EmulateRun {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("machine.toml");
+    std::fs::write(
+        &config,
+        format!("{}\n{extra}", touchdown::config::PAPER_TOML),
+    )
+    .expect("write config");
+    let log = dir.path().join("run.mcap");
+    let out = Command::new(env!("CARGO_BIN_EXE_touchdown"))
+        .arg("emulate")
+        .args(args)
+        .args(["--json", "--no-publish", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&log)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run emulate");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    EmulateRun {
+        code: out.status.code().unwrap_or(-1),
+        report: serde_json::from_str(stdout.trim()).unwrap_or(serde_json::Value::Null),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        log,
+        _dir: dir,
+    }
+}
+
+/// Runs Python `script` with the oracle's interpreter (the `mcap` package) on `path`; its
+/// stdout as JSON.
+pub fn python_json(script: &[&str], path: &std::path::Path) -> serde_json::Value {
     let out = Command::new(oracle_python())
-        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/check_mcap.py"))
+        .args(script)
         .arg(path)
         .output()
         .expect("python runs");
@@ -69,5 +187,5 @@ pub fn check_mcap(path: &std::path::Path) -> serde_json::Value {
         path.display(),
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).expect("check_mcap prints JSON")
+    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
 }
