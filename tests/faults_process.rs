@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 
 use touchdown::log::read::read_raw_topics;
 use touchdown::log::run_log::{TOPIC_ROTOR, TOPIC_TIMING};
+use touchdown::rt::shm::node_counts;
 
 fn prefix(test: &str) -> String {
     common::iox2_prefix(&format!("fp_{test}"))
@@ -387,6 +388,9 @@ fn the_next_emulator_cleans_up_after_one_killed_with_sigkill() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(json(&out)["received"], 5);
     first.kill();
+    // The killed emulator's node is dead, its resources stale.
+    let before = node_counts(Some(&prefix)).expect("list the nodes");
+    assert!(before.dead >= 1, "{before:?}");
 
     let second_log = dir.path().join("second.mcap");
     let second = touchdown(
@@ -423,8 +427,14 @@ fn the_next_emulator_cleans_up_after_one_killed_with_sigkill() {
     let (code, out, err) = finish(second, Duration::from_secs(120));
     assert_eq!(code, 0, "{err}");
     let r = json(&out);
+    // The second emulator removes them at its start, unless a node another process created
+    // in between (iceoryx2 cleans dead nodes as it creates one) was first: none is left.
     let cleaned = u(&r["shm"]["stale_nodes_cleaned"]);
-    assert!(cleaned >= 1, "{r}");
+    let after = node_counts(Some(&prefix)).expect("list the nodes");
+    assert_eq!(
+        after.dead, 0,
+        "{after:?}; the emulator cleaned {cleaned}: {r}"
+    );
     assert!(r["shm"]["error"].is_null(), "{r}");
     assert!(u(&r["shm"]["published"]) > 0, "{r}");
     assert_eq!(mcode, 0, "{merr}");
@@ -432,8 +442,9 @@ fn the_next_emulator_cleans_up_after_one_killed_with_sigkill() {
     assert_eq!(m["received"], 200, "{m}");
     assert_eq!(m["gaps"], 0, "{m}");
     println!(
-        "stale iceoryx2 nodes cleaned by the next emulator: {cleaned}; monitor received {}",
-        m["received"]
+        "iceoryx2 nodes dead after the kill: {}; cleaned by the next emulator: {cleaned}; \
+         dead after its start: {}; monitor received {}",
+        before.dead, after.dead, m["received"]
     );
 }
 

@@ -402,6 +402,7 @@ pub fn run(
                         publish: pub_tx,
                         feedback,
                         fatigue: fatigue_tx,
+                        fatigue_waits: true,
                         commands,
                         overruns: solver_overruns,
                     },
@@ -418,6 +419,7 @@ pub fn run(
                         publish: pub_tx,
                         feedback,
                         fatigue: fatigue_tx,
+                        fatigue_waits: false,
                         commands,
                         overruns: solver_overruns,
                     },
@@ -535,6 +537,9 @@ struct SolverQueues {
     feedback: Option<Sender<StateSample>>,
     /// Every step, to the fatigue count.
     fatigue: Sender<FatigueStep>,
+    /// Wait for room in the fatigue queue (virtual time: no deadline to keep, and the count
+    /// stays complete and deterministic) instead of counting the step lost.
+    fatigue_waits: bool,
     commands: Receiver<Command>,
     overruns: Arc<AtomicU64>,
 }
@@ -553,6 +558,7 @@ fn solve<C: Clock>(
         publish: pub_tx,
         feedback,
         fatigue,
+        fatigue_waits,
         commands,
         overruns,
     } = queues;
@@ -596,7 +602,13 @@ fn solve<C: Clock>(
             error = Some(e);
             return StepOutcome::Stop;
         }
-        if fatigue.try_send(emulator.fatigue_step()).is_err() {
+        let step = emulator.fatigue_step();
+        let handed = if fatigue_waits {
+            fatigue.send(step).is_ok()
+        } else {
+            fatigue.try_send(step).is_ok()
+        };
+        if !handed {
             fatigue_dropped += 1;
         }
         let sample = emulator.sample();

@@ -114,13 +114,7 @@ impl Endpoint {
         clean_dead_nodes: bool,
     ) -> Result<(Self, usize), ShmError> {
         let service_name = service_name(instance)?;
-        let mut config = Config::default();
-        if let Some(p) = prefix {
-            config.global.prefix =
-                FileName::new(p.as_bytes()).map_err(|_| ShmError::InvalidPrefix {
-                    prefix: p.to_owned(),
-                })?;
-        }
+        let config = config_with_prefix(prefix)?;
         let fail = |operation, cause: Box<dyn std::error::Error + Send + Sync>| ShmError::Iceoryx {
             service: service_name.clone(),
             operation,
@@ -207,6 +201,47 @@ fn prefix_from_env() -> Result<Option<String>, ShmError> {
                 prefix: v.to_string_lossy().into_owned(),
             }),
     }
+}
+
+/// iceoryx2's default configuration with its resources under `prefix`, if given.
+fn config_with_prefix(prefix: Option<&str>) -> Result<Config, ShmError> {
+    let mut config = Config::default();
+    if let Some(p) = prefix {
+        config.global.prefix =
+            FileName::new(p.as_bytes()).map_err(|_| ShmError::InvalidPrefix {
+                prefix: p.to_owned(),
+            })?;
+    }
+    Ok(config)
+}
+
+/// The iceoryx2 nodes under a prefix (iceoryx2's default if `None`), by state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NodeCounts {
+    /// Nodes of live processes.
+    pub alive: usize,
+    /// Nodes of processes that died without cleaning up (their resources are stale).
+    pub dead: usize,
+}
+
+/// Lists the nodes under `prefix` without touching them (`iceoryx2::node::Node::list`).
+pub fn node_counts(prefix: Option<&str>) -> Result<NodeCounts, ShmError> {
+    let config = config_with_prefix(prefix)?;
+    let mut counts = NodeCounts::default();
+    Node::<ipc::Service>::list(&config, |state| {
+        match state {
+            NodeState::Alive(_) => counts.alive += 1,
+            NodeState::Dead(_) => counts.dead += 1,
+            _ => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| ShmError::Iceoryx {
+        service: "touchdown".into(),
+        operation: "list the nodes",
+        cause: e.into(),
+    })?;
+    Ok(counts)
 }
 
 /// Removes the stale resources of every dead node under `config`'s prefix (processes that were
