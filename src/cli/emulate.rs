@@ -309,6 +309,24 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
         d.max_ball_temp_rise_c,
         d.final_spin_speed_rpm
     );
+    let f = &r.fatigue;
+    let _ = writeln!(
+        t,
+        "inner-race fatigue: {} touchdown(s), run damage {:.3e}{}{}",
+        f.touchdowns.len(),
+        f.total_damage,
+        f.touchdowns
+            .last()
+            .and_then(|l| l.drops_to_failure)
+            .map_or(String::new(), |n| format!(
+                ", {n:.0} drops to failure like the last"
+            )),
+        if f.steps_lost > 0 {
+            format!(" ({} steps not counted)", f.steps_lost)
+        } else {
+            String::new()
+        }
+    );
     let _ = writeln!(
         t,
         "log: {} ({} messages, {} dropped, {} bytes)",
