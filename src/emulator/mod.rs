@@ -411,8 +411,9 @@ impl Emulator {
         self.power_good = self.out.power_good;
         self.observe(outbox);
         self.fill_sample();
-        self.track_drop();
-        self.track_touchdown();
+        let relevitated = self.relevitated();
+        self.track_drop(relevitated);
+        self.track_touchdown(relevitated);
         Ok(())
     }
 
@@ -438,9 +439,9 @@ impl Emulator {
     }
 
     /// Opens a touchdown at the first contact off the bearings, closes it at re-levitation.
-    fn track_touchdown(&mut self) {
+    fn track_touchdown(&mut self, relevitated: bool) {
         if self.touchdown_open {
-            self.touchdown_open = !self.relevitated();
+            self.touchdown_open = !relevitated;
         } else if self.sample.contact_force_n.iter().any(|&f| f > 0.0) {
             self.touchdown_open = true;
             self.touchdowns += 1;
@@ -491,8 +492,7 @@ impl Emulator {
     }
 
     /// The current drop's touchdown, peak force and re-levitation, from the step's sample.
-    fn track_drop(&mut self) {
-        let relevitated = self.relevitated();
+    fn track_drop(&mut self, relevitated: bool) {
         let s = &self.sample;
         let Some(d) = self.drops.last_mut().filter(|d| d.relevitated_s.is_none()) else {
             return;

@@ -666,10 +666,7 @@ impl ReducedModel {
         let bearing = BallBearing::from_config(ab);
         let b = &ab.bearing;
         let line_stiffness = line_contact_stiffness(b.width_m, b.young_modulus_pa, b.poisson_ratio);
-        // Up to the inner race rolling without slip on the journal at the drop speed.
-        let top_speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0
-            * (b.bore_diameter_m / 2.0 - ab.radial_clearance_m)
-            / bearing.bore_radius_m;
+        let top_speed_rad_s = top_inner_speed_rad_s(config, ab, &bearing);
         let series = SeriesContactSet::new(&bearing, line_stiffness, top_speed_rad_s, 9);
         let film = match (options.support, &config.sfd) {
             (SupportKind::Sfd, Some(cfg)) => Some(SfdTable::from_config(cfg)?.0),
@@ -1669,6 +1666,18 @@ pub fn drop_summary(
     let mut summary = tracker.finish(&sample, steps);
     summary.set_fatigue(fatigue.summaries().into());
     Ok((summary, run))
+}
+
+/// The fastest the inner race turns in a drop: rolling without slip on the journal at the drop
+/// speed (the range of the speed-dependent tables).
+pub fn top_inner_speed_rad_s(
+    config: &MachineConfig,
+    ab: &crate::config::AuxiliaryBearingConfig,
+    bearing: &BallBearing,
+) -> f64 {
+    config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0
+        * (ab.bearing.bore_diameter_m / 2.0 - ab.radial_clearance_m)
+        / bearing.bore_radius_m
 }
 
 /// Counts of a reduced run.

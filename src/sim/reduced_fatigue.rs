@@ -13,7 +13,7 @@ use std::f64::consts::{PI, TAU};
 use crate::config::MachineConfig;
 use crate::model::ball_bearing::{BallBearing, BallLoadTable};
 use crate::model::fatigue::{FatigueError, FatigueSummary, InnerRaceFatigue, SnCurve};
-use crate::sim::reduced::{BEARINGS, Outputs, State};
+use crate::sim::reduced::{BEARINGS, Outputs, State, top_inner_speed_rad_s};
 
 /// Approach range of the ball-load table: the ball set's deflection in a drop stays within
 /// tens of micrometres; beyond, the table extrapolates by Hertz.
@@ -109,10 +109,7 @@ impl ReducedFatigue {
             ab.ball_race_friction,
             SnCurve::AISI_52100_SHEAR,
         )?;
-        // Up to the inner race rolling without slip on the journal at the drop speed.
-        let top_speed_rad_s = config.rotor.drop_speed_rpm * PI / 30.0
-            * (b.bore_diameter_m / 2.0 - ab.radial_clearance_m)
-            / bearing.bore_radius_m;
+        let top_speed_rad_s = top_inner_speed_rad_s(config, ab, &bearing);
         Ok(Self {
             max_relative_step_rad: PI / counter.segment_count() as f64,
             counters: std::array::from_fn(|_| counter.clone()),
