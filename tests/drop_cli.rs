@@ -168,3 +168,65 @@ fn clearance_study_table_and_plots() {
         assert!(out.join(name).is_file(), "{name}");
     }
 }
+
+/// `drop --model reduced --phase-deg P` is the reduced model's drop of `validate-reduced` at that
+/// rotor angle (the same figures to the bit), logged on the same channels at its 10 kHz step and
+/// read back by Python `mcap`; turning the rotor changes the drop.
+#[test]
+fn reduced_drop_at_a_rotor_angle_is_validate_reduceds_and_logs_to_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let drop = |phase: &str, name: &str| {
+        let log = dir.path().join(name);
+        let out = run(&[
+            "drop",
+            "--model",
+            "reduced",
+            "--support",
+            "soft",
+            "--duration-s",
+            "0.05",
+            "--phase-deg",
+            phase,
+            "--out",
+            log.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+        (v, log)
+    };
+    let (at_0, _) = drop("0", "r0.mcap");
+    let (at_180, log) = drop("180", "r180.mcap");
+    assert_eq!(at_180["model"], "reduced");
+    assert_eq!(at_180["phase_deg"], 180.0);
+    assert_ne!(at_0["max_contact_force_n"], at_180["max_contact_force_n"]);
+
+    let out = run(&[
+        "validate-reduced",
+        "--cases",
+        "soft",
+        "--phases",
+        "2",
+        "--duration-s",
+        "0.05",
+        "--json",
+    ]);
+    assert!(out.code == 0 || out.code == 1, "{}", out.stderr);
+    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    let drops = &v["cases"][0]["drops"];
+    for (i, d) in [&at_0, &at_180].into_iter().enumerate() {
+        for key in ["max_contact_force_n", "max_penetration_um", "whirl_ratio"] {
+            assert_eq!(drops[i]["reduced"][key], d[key], "phase {i}: {key}");
+        }
+    }
+
+    // 0.05 s at 100 us: 500 samples on each state channel; no energy channel (the reduced model
+    // does not account each term).
+    let check = check_mcap(&log);
+    assert_eq!(check["counts"]["/rotor/state"], 500, "{check}");
+    assert_eq!(check["counts"]["/ab/contact"], 500, "{check}");
+    assert_eq!(check["counts"]["/ab/thermal"], 500, "{check}");
+    assert!(check["counts"].get("/energy").is_none(), "{check}");
+    assert_eq!(check["bad_json"], 0);
+    assert!(check["counts"]["/events"].as_u64().unwrap() >= 2, "{check}");
+}

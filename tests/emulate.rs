@@ -273,7 +273,14 @@ fn assert_lives_agree(case: &serde_json::Value) {
 /// the reduced model's fatigue count (quasi-static balls, substeps) must reproduce.
 #[test]
 fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_fixed_support() {
-    let out = common::run(&["validate-reduced", "--cases", "fixed", "--json"]);
+    let out = common::run(&[
+        "validate-reduced",
+        "--cases",
+        "fixed",
+        "--phases",
+        "1",
+        "--json",
+    ]);
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     let r = json(&out.stdout);
     let case = &r["cases"][0];
@@ -283,6 +290,59 @@ fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_fixed_support() {
     assert_lives_agree(case);
 }
 
+/// `--phases K` drops each case at K rotor angles at power loss: the drops differ (the unbalance
+/// is turned), each model's figures are the medians over them, and the drop count is reported.
+#[test]
+fn validate_reduced_drops_each_case_at_several_rotor_angles() {
+    let out = common::run(&[
+        "validate-reduced",
+        "--cases",
+        "soft",
+        "--phases",
+        "2",
+        "--duration-s",
+        "0.05",
+        "--json",
+    ]);
+    // A 50 ms drop is judged, not required to agree: only the ensemble's bookkeeping is tested.
+    assert!(
+        out.code == 0 || out.code == 1,
+        "{}{}",
+        out.stdout,
+        out.stderr
+    );
+    let r = json(&out.stdout);
+    assert_eq!(r["phases"], 2);
+    let case = &r["cases"][0];
+    let drops = case["drops"].as_array().expect("drops");
+    let phase: Vec<f64> = drops
+        .iter()
+        .map(|d| d["phase_deg"].as_f64().expect("phase"))
+        .collect();
+    assert_eq!(phase, [0.0, 180.0]);
+    for model in ["high_fidelity", "reduced"] {
+        let peaks: Vec<f64> = drops
+            .iter()
+            .map(|d| d[model]["max_contact_force_n"].as_f64().expect("peak"))
+            .collect();
+        assert_ne!(
+            peaks[0], peaks[1],
+            "{model}: the rotor angle changed nothing"
+        );
+        let median = case[model]["max_contact_force_n"].as_f64().expect("median");
+        assert!(
+            (median - 0.5 * (peaks[0] + peaks[1])).abs() < 1e-9 * median,
+            "{model}"
+        );
+        let range = &case[model]["max_contact_force_n_range"];
+        assert_eq!(range[0].as_f64(), Some(peaks[0].min(peaks[1])));
+        assert_eq!(range[1].as_f64(), Some(peaks[0].max(peaks[1])));
+    }
+    let bad = common::run(&["validate-reduced", "--phases", "0"]);
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    assert!(bad.stderr.contains("--phases"), "{}", bad.stderr);
+}
+
 /// The reduced model against the high-fidelity drop on the paper's soft-support case (section 8:
 /// outer race on the 1e8 N/m squirrel cage, 0.3 mm gap, 20,000 rpm, the default 1 s drop): the
 /// peak contact force within 15%, the largest penetration within 10%, the life in drops within
@@ -290,7 +350,14 @@ fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_fixed_support() {
 /// to).
 #[test]
 fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_soft_support() {
-    let out = common::run(&["validate-reduced", "--cases", "soft", "--json"]);
+    let out = common::run(&[
+        "validate-reduced",
+        "--cases",
+        "soft",
+        "--phases",
+        "1",
+        "--json",
+    ]);
     assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
     let r = json(&out.stdout);
     let case = &r["cases"][0];

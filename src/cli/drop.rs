@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use super::{CliError, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
-use crate::log::drop_log::DropLog;
+use crate::log::drop_log::{DropLog, LoggedModel};
 use crate::sim::drop::{DropSummary, DropSystem, SqueezeFilm, simulate};
 
 /// Outer-race support, as named on the command line.
@@ -34,6 +34,16 @@ impl From<SupportArg> for SupportKind {
     }
 }
 
+/// Which model drops the rotor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelArg {
+    /// The paper's model: every ball, RK4 at drop.time_step_s.
+    HighFidelity,
+    /// The reduced real-time model (`touchdown emulate`'s) at rt.rate_hz, from the same start.
+    Reduced,
+}
+
 /// Arguments of `touchdown drop`.
 #[derive(Debug, Args)]
 pub struct DropArgs {
@@ -49,13 +59,21 @@ pub struct DropArgs {
     /// Leave the film's fluid inertia out.
     #[arg(long)]
     pub no_fluid_inertia: bool,
+    /// The model.
+    #[arg(long, value_enum, default_value = "high-fidelity")]
+    pub model: ModelArg,
+    /// The rotor's angle at power loss, in degrees: every unbalance turned by it (the drop
+    /// phases of `validate-reduced --phases`).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub phase_deg: f64,
     /// Simulated time after power loss; default: drop.duration_s.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
     /// RK4 step; default: drop.time_step_s.
     #[arg(long, value_name = "DT")]
     pub time_step_s: Option<f64>,
-    /// MCAP log of the run; default: drop-<support>.mcap in the current directory.
+    /// MCAP log of the run; default: drop-<support>.mcap (drop-<support>-reduced.mcap for the
+    /// reduced model) in the current directory.
     #[arg(long, value_name = "RUN.mcap")]
     pub out: Option<PathBuf>,
     /// One JSON object on stdout instead of text.
@@ -67,6 +85,8 @@ pub struct DropArgs {
 #[derive(Debug, Serialize)]
 struct Report<'a> {
     machine: &'a str,
+    model: ModelArg,
+    phase_deg: f64,
     support: SupportKind,
     fluid_inertia: bool,
     sfd_clearance_mm: Option<f64>,
@@ -128,7 +148,13 @@ pub(crate) fn run_logged(
         None
     };
     let mut system = DropSystem::new(config, options, film)?;
-    let mut log = DropLog::create(out, config, options, fluid_inertia)?;
+    let mut log = DropLog::create(
+        out,
+        config,
+        options,
+        fluid_inertia,
+        LoggedModel::HighFidelity,
+    )?;
     let started = Instant::now();
     let mut log_error = None;
     let (summary, _) = simulate(&mut system, options, |sample, events| {
@@ -141,6 +167,48 @@ pub(crate) fn run_logged(
             }
         }
     })?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+    if let Some(e) = log_error {
+        return Err(e.into());
+    }
+    log.finish(&summary)?;
+    Ok((summary, wall_time_s))
+}
+
+/// The reduced model's drop from the same start, logged to `out` like the high-fidelity one.
+fn run_reduced_logged(
+    config: &MachineConfig,
+    options: &crate::config::DropConfig,
+    fluid_inertia: bool,
+    out: &std::path::Path,
+    mut on_progress: impl FnMut(f64),
+) -> Result<(DropSummary, f64), CliError> {
+    let mut config = config.clone();
+    if let Some(sfd) = config.sfd.as_mut() {
+        sfd.fluid_inertia = fluid_inertia;
+    }
+    let step_s = config.rt.step_s();
+    let mut log = DropLog::create(
+        out,
+        &config,
+        options,
+        fluid_inertia,
+        LoggedModel::Reduced { step_s },
+    )?;
+    let started = Instant::now();
+    let mut log_error = None;
+    let (summary, _) =
+        crate::sim::reduced::drop_summary_with(&config, options, |sample, events| {
+            on_progress(sample.time_s);
+            match log.write(sample, events) {
+                Ok(()) => true,
+                Err(e) => {
+                    log_error = Some(e);
+                    false
+                }
+            }
+        })
+        .map_err(|e| CliError::Failed(format!("reduced drop: {e}")))?;
     let wall_time_s = started.elapsed().as_secs_f64();
     if let Some(e) = log_error {
         return Err(e.into());
@@ -186,6 +254,15 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         }
         sfd.radial_clearance_m = c * 1e-3;
     }
+    if !args.phase_deg.is_finite() {
+        return Err(CliError::Usage {
+            option: "--phase-deg",
+            reason: format!("must be finite, got {}", args.phase_deg),
+        });
+    }
+    for u in &mut config.rotor.unbalances {
+        u.phase_deg += args.phase_deg;
+    }
     if options.support == SupportKind::Sfd && config.sfd.is_none() {
         return Err(CliError::Usage {
             option: "--support",
@@ -195,10 +272,12 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     let fluid_inertia =
         !args.no_fluid_inertia && config.sfd.as_ref().is_none_or(|s| s.fluid_inertia);
     let support_name = support_name(options.support);
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("drop-{support_name}.mcap")));
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from(match args.model {
+            ModelArg::HighFidelity => format!("drop-{support_name}.mcap"),
+            ModelArg::Reduced => format!("drop-{support_name}-reduced.mcap"),
+        })
+    });
     let progress = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new((options.duration_s * 1e3).round() as u64);
         bar.set_style(
@@ -209,11 +288,21 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         );
         bar
     });
-    let (summary, wall_time_s) = run_logged(&config, &options, fluid_inertia, &out, |t| {
+    let on_progress = |t: f64| {
         if let Some(bar) = &progress {
             bar.set_position((t * 1e3) as u64);
         }
-    })?;
+    };
+    let (summary, wall_time_s) = match args.model {
+        ModelArg::HighFidelity => run_logged(&config, &options, fluid_inertia, &out, on_progress)?,
+        ModelArg::Reduced => {
+            run_reduced_logged(&config, &options, fluid_inertia, &out, on_progress)?
+        }
+    };
+    let step_s = match args.model {
+        ModelArg::HighFidelity => options.time_step_s,
+        ModelArg::Reduced => config.rt.step_s(),
+    };
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
@@ -224,6 +313,8 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     if args.json {
         let report = Report {
             machine: &config.name,
+            model: args.model,
+            phase_deg: args.phase_deg,
             support: options.support,
             fluid_inertia,
             sfd_clearance_mm,
@@ -239,8 +330,14 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "{}: drop at {:.0} rpm, support {support_name}",
-        config.name, config.rotor.drop_speed_rpm
+        "{}: {} drop at {:.0} rpm, support {support_name}, rotor angle at power loss {} deg",
+        config.name,
+        match args.model {
+            ModelArg::HighFidelity => "high-fidelity",
+            ModelArg::Reduced => "reduced",
+        },
+        config.rotor.drop_speed_rpm,
+        args.phase_deg
     );
     if let Some(c) = sfd_clearance_mm {
         let _ = writeln!(
@@ -252,7 +349,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     let _ = writeln!(
         t,
         "simulated {:.3} s in {:.1} s ({} steps of {:.2e} s)",
-        summary.sim_time_s, wall_time_s, summary.steps, options.time_step_s
+        summary.sim_time_s, wall_time_s, summary.steps, step_s
     );
     let _ = writeln!(
         t,

@@ -39,6 +39,20 @@ pub struct DropLog {
     channels: [u16; 6],
     sequence: u32,
     with_sfd: bool,
+    with_energy: bool,
+}
+
+/// The model whose drop a log holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoggedModel {
+    /// The high-fidelity drop, RK4 at `drop.time_step_s`, with its energy accounting.
+    HighFidelity,
+    /// The reduced real-time model at its step (no energy channel: it does not account each
+    /// term).
+    Reduced {
+        /// The model's step.
+        step_s: f64,
+    },
 }
 
 #[derive(Serialize)]
@@ -56,6 +70,7 @@ impl DropLog {
         config: &MachineConfig,
         options: &DropConfig,
         fluid_inertia: bool,
+        model: LoggedModel,
     ) -> Result<Self, LogError> {
         let io = |cause| LogError::Io {
             path: path.to_path_buf(),
@@ -92,13 +107,17 @@ impl DropLog {
         let resolved = toml::to_string(config).unwrap_or_default();
         let mut meta = BTreeMap::new();
         meta.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
-        meta.insert("kind".to_string(), "high-fidelity drop".to_string());
+        let (kind, time_step_s) = match model {
+            LoggedModel::HighFidelity => ("high-fidelity drop", options.time_step_s),
+            LoggedModel::Reduced { step_s } => ("reduced drop", step_s),
+        };
+        meta.insert("kind".to_string(), kind.to_string());
         meta.insert(
             "support".to_string(),
             format!("{:?}", options.support).to_lowercase(),
         );
         meta.insert("fluid_inertia".to_string(), fluid_inertia.to_string());
-        meta.insert("time_step_s".to_string(), options.time_step_s.to_string());
+        meta.insert("time_step_s".to_string(), time_step_s.to_string());
         meta.insert("duration_s".to_string(), options.duration_s.to_string());
         meta.insert(
             "sfd_update_interval_s".to_string(),
@@ -126,6 +145,7 @@ impl DropLog {
             channels,
             sequence: 0,
             with_sfd: options.support == crate::config::SupportKind::Sfd,
+            with_energy: model == LoggedModel::HighFidelity,
         })
     }
 
@@ -213,7 +233,9 @@ impl DropLog {
             &json!({"time_s": s.time_s, "bearings": thermal}),
         )?;
         let d = s.dissipated_j;
-        self.put(3, s.time_s, &json!({"time_s": s.time_s, "friction_j": d[0], "contact_damping_j": d[1], "drag_j": d[2], "sfd_j": d[3], "heat_to_ambient_j": d[4]}))?;
+        if self.with_energy {
+            self.put(3, s.time_s, &json!({"time_s": s.time_s, "friction_j": d[0], "contact_damping_j": d[1], "drag_j": d[2], "sfd_j": d[3], "heat_to_ambient_j": d[4]}))?;
+        }
         for e in events {
             let (t, v) = match e {
                 DropEvent::FirstContact { time_s, .. } | DropEvent::WhirlOnset { time_s, .. } => {

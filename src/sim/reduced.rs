@@ -44,7 +44,8 @@ use crate::model::rotor::{Dof, Rotor, dof};
 use crate::model::sfd::{FilmCoefficients, SfdError, SfdTable};
 use crate::model::thermal::{BALLS, HeatSources, LUMPS, ThermalNetwork};
 use crate::sim::drop::{
-    BearingSample, DropSample, DropSummary, WhirlTracker, levitated_full_state, thermal_network,
+    BearingSample, DropEvent, DropSample, DropSummary, WhirlTracker, levitated_full_state,
+    thermal_network,
 };
 use crate::sim::reduced_fatigue::{FatigueSample, ReducedFatigue};
 
@@ -1446,6 +1447,20 @@ impl ReducedModel {
             s.journal_xy_m = o.journal_xy_m;
             s.penetration_m = o.penetration_m;
             s.contact_force_n = o.peak_contact_force_n;
+            s.friction_force_n = o.friction_force_n;
+            s.slip_m_s = o.slip_m_s;
+            let bearing = &state.bearings[b];
+            s.outer_xy_m = bearing.outer_xy_m;
+            s.outer_v_m_s = bearing.outer_v_m_s;
+            s.inner_xy_m = [
+                bearing.outer_xy_m[0] + o.inner_offset_m[0],
+                bearing.outer_xy_m[1] + o.inner_offset_m[1],
+            ];
+            s.inner_speed_rad_s = bearing.inner_speed_rad_s;
+            s.inner_angle_rad = bearing.inner_angle_rad;
+            s.cage_angle_rad = bearing.cage_angle_rad;
+            s.sfd_force_n = o.sfd_force_n;
+            s.temperatures_c = bearing.temperatures_c;
             s.ball_temperature_rise_c = self.ball_temperature_rise_c(state, b);
         }
     }
@@ -1616,6 +1631,17 @@ pub fn drop_summary(
     config: &MachineConfig,
     drop: &crate::config::DropConfig,
 ) -> Result<(DropSummary, ReducedRun), ReducedError> {
+    drop_summary_with(config, drop, |_, _| true)
+}
+
+/// [`drop_summary`], handing every step's sample and events to `on_sample`, which stops the
+/// drop by returning `false` (the reduced model's trace of the drop, logged as the
+/// high-fidelity one's is).
+pub fn drop_summary_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
+    config: &MachineConfig,
+    drop: &crate::config::DropConfig,
+    mut on_sample: F,
+) -> Result<(DropSummary, ReducedRun), ReducedError> {
     let mut options = Options::from_config(config);
     options.support = drop.support;
     let mut model = ReducedModel::new(config, &options)?;
@@ -1651,6 +1677,7 @@ pub fn drop_summary(
     let mut fatigue = ReducedFatigue::new(config)?;
     for _ in 0..steps {
         model.step(&mut state, &inputs, &mut out)?;
+        run.steps += 1;
         run.substeps += u64::from(out.substeps);
         model.observe(&state, &out, &mut sample);
         events.clear();
@@ -1661,9 +1688,11 @@ pub fn drop_summary(
                 time_s: state.time_s,
                 cause,
             })?;
+        if !on_sample(&sample, &events) {
+            break;
+        }
     }
-    run.steps = steps;
-    let mut summary = tracker.finish(&sample, steps);
+    let mut summary = tracker.finish(&sample, run.steps);
     summary.set_fatigue(fatigue.summaries().into());
     Ok((summary, run))
 }

@@ -7,7 +7,7 @@ use super::SweepError;
 use super::plan::{Case, Model, Sweep};
 use super::result::{CaseRecord, Provenance, mcap_file, temporary_path};
 use crate::config::SupportKind;
-use crate::log::drop_log::DropLog;
+use crate::log::drop_log::{DropLog, LoggedModel};
 use crate::sim::drop::{DropSummary, DropSystem, simulate};
 
 /// Runs the drop of `case` with `model`; with `mcap`, logs it there (written under a temporary
@@ -50,7 +50,8 @@ pub fn run_drop(
             }
             let tmp = temporary_path(path);
             let mut log =
-                DropLog::create(&tmp, config, drop, fluid_inertia).map_err(|e| e.to_string())?;
+                DropLog::create(&tmp, config, drop, fluid_inertia, LoggedModel::HighFidelity)
+                    .map_err(|e| e.to_string())?;
             let mut log_error = None;
             let run = simulate(&mut system, drop, |sample, events| {
                 on_progress(sample.time_s);
