@@ -11,7 +11,8 @@ use serde::Serialize;
 use super::{CliError, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
 use crate::log::drop_log::{DropLog, LoggedModel};
-use crate::sim::drop::{DropSummary, DropSystem, SqueezeFilm, simulate};
+use crate::sim::drop::{DropEvent, DropSample, DropSummary, DropSystem, SqueezeFilm, simulate};
+use crate::sim::reduced::drop_summary_with;
 
 /// Outer-race support, as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -133,31 +134,30 @@ pub(crate) fn support_name(support: SupportKind) -> &'static str {
     }
 }
 
-/// One drop, logged to `out`; `on_progress` gets the simulated time of each sample. Returns the
-/// summary and the wall time.
+/// One drop in `model`, logged to `out`; `on_progress` gets the simulated time of each sample.
+/// Returns the summary and the wall time.
 pub(crate) fn run_logged(
     config: &MachineConfig,
     options: &crate::config::DropConfig,
     fluid_inertia: bool,
+    model: ModelArg,
     out: &std::path::Path,
     mut on_progress: impl FnMut(f64),
 ) -> Result<(DropSummary, f64), CliError> {
-    let film = if options.support == SupportKind::Sfd {
-        film_for(config, fluid_inertia)?
-    } else {
-        None
+    let mut config = config.clone();
+    if let Some(sfd) = config.sfd.as_mut() {
+        sfd.fluid_inertia = fluid_inertia;
+    }
+    let logged = match model {
+        ModelArg::HighFidelity => LoggedModel::HighFidelity,
+        ModelArg::Reduced => LoggedModel::Reduced {
+            step_s: config.rt.step_s(),
+        },
     };
-    let mut system = DropSystem::new(config, options, film)?;
-    let mut log = DropLog::create(
-        out,
-        config,
-        options,
-        fluid_inertia,
-        LoggedModel::HighFidelity,
-    )?;
+    let mut log = DropLog::create(out, &config, options, fluid_inertia, logged)?;
     let started = Instant::now();
     let mut log_error = None;
-    let (summary, _) = simulate(&mut system, options, |sample, events| {
+    let mut on_sample = |sample: &DropSample, events: &[DropEvent]| {
         on_progress(sample.time_s);
         match log.write(sample, events) {
             Ok(()) => true,
@@ -166,49 +166,23 @@ pub(crate) fn run_logged(
                 false
             }
         }
-    })?;
-    let wall_time_s = started.elapsed().as_secs_f64();
-    if let Some(e) = log_error {
-        return Err(e.into());
-    }
-    log.finish(&summary)?;
-    Ok((summary, wall_time_s))
-}
-
-/// The reduced model's drop from the same start, logged to `out` like the high-fidelity one.
-fn run_reduced_logged(
-    config: &MachineConfig,
-    options: &crate::config::DropConfig,
-    fluid_inertia: bool,
-    out: &std::path::Path,
-    mut on_progress: impl FnMut(f64),
-) -> Result<(DropSummary, f64), CliError> {
-    let mut config = config.clone();
-    if let Some(sfd) = config.sfd.as_mut() {
-        sfd.fluid_inertia = fluid_inertia;
-    }
-    let step_s = config.rt.step_s();
-    let mut log = DropLog::create(
-        out,
-        &config,
-        options,
-        fluid_inertia,
-        LoggedModel::Reduced { step_s },
-    )?;
-    let started = Instant::now();
-    let mut log_error = None;
-    let (summary, _) =
-        crate::sim::reduced::drop_summary_with(&config, options, |sample, events| {
-            on_progress(sample.time_s);
-            match log.write(sample, events) {
-                Ok(()) => true,
-                Err(e) => {
-                    log_error = Some(e);
-                    false
-                }
-            }
-        })
-        .map_err(|e| CliError::Failed(format!("reduced drop: {e}")))?;
+    };
+    let summary = match model {
+        ModelArg::HighFidelity => {
+            let film = if options.support == SupportKind::Sfd {
+                film_for(&config, fluid_inertia)?
+            } else {
+                None
+            };
+            let mut system = DropSystem::new(&config, options, film)?;
+            simulate(&mut system, options, &mut on_sample)?.0
+        }
+        ModelArg::Reduced => {
+            drop_summary_with(&config, options, &mut on_sample)
+                .map_err(|e| CliError::Failed(format!("reduced drop: {e}")))?
+                .0
+        }
+    };
     let wall_time_s = started.elapsed().as_secs_f64();
     if let Some(e) = log_error {
         return Err(e.into());
@@ -293,12 +267,14 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
             bar.set_position((t * 1e3) as u64);
         }
     };
-    let (summary, wall_time_s) = match args.model {
-        ModelArg::HighFidelity => run_logged(&config, &options, fluid_inertia, &out, on_progress)?,
-        ModelArg::Reduced => {
-            run_reduced_logged(&config, &options, fluid_inertia, &out, on_progress)?
-        }
-    };
+    let (summary, wall_time_s) = run_logged(
+        &config,
+        &options,
+        fluid_inertia,
+        args.model,
+        &out,
+        on_progress,
+    )?;
     let step_s = match args.model {
         ModelArg::HighFidelity => options.time_step_s,
         ModelArg::Reduced => config.rt.step_s(),

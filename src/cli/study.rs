@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use super::drop::{positive_duration, run_logged, support_name};
+use super::drop::{ModelArg, positive_duration, run_logged, support_name};
 use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
 use crate::plot::{Chart, Mark, Series};
@@ -252,11 +252,18 @@ fn run_case(
     }
     let log = out.join(format!("{}.mcap", case.label));
     let mut last_us = 0u64;
-    let (summary, wall_time_s) = run_logged(&config, &options, case.fluid_inertia, &log, |t| {
-        let now = (t * 1e6) as u64;
-        progress_us(now.saturating_sub(last_us));
-        last_us = now;
-    })?;
+    let (summary, wall_time_s) = run_logged(
+        &config,
+        &options,
+        case.fluid_inertia,
+        ModelArg::HighFidelity,
+        &log,
+        |t| {
+            let now = (t * 1e6) as u64;
+            progress_us(now.saturating_sub(last_us));
+            last_us = now;
+        },
+    )?;
     Ok(CaseResult {
         case: case.clone(),
         log: log.display().to_string(),
