@@ -45,6 +45,24 @@ pub enum ModelArg {
     Reduced,
 }
 
+impl ModelArg {
+    /// The name in reports.
+    fn name(self) -> &'static str {
+        match self {
+            ModelArg::HighFidelity => "high-fidelity",
+            ModelArg::Reduced => "reduced",
+        }
+    }
+
+    /// The model's step on this configuration.
+    fn step_s(self, config: &MachineConfig, options: &crate::config::DropConfig) -> f64 {
+        match self {
+            ModelArg::HighFidelity => options.time_step_s,
+            ModelArg::Reduced => config.rt.step_s(),
+        }
+    }
+}
+
 /// Arguments of `touchdown drop`.
 #[derive(Debug, Args)]
 pub struct DropArgs {
@@ -151,7 +169,7 @@ pub(crate) fn run_logged(
     let logged = match model {
         ModelArg::HighFidelity => LoggedModel::HighFidelity,
         ModelArg::Reduced => LoggedModel::Reduced {
-            step_s: config.rt.step_s(),
+            step_s: model.step_s(&config, options),
         },
     };
     let mut log = DropLog::create(out, &config, options, fluid_inertia, logged)?;
@@ -234,9 +252,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
             reason: format!("must be finite, got {}", args.phase_deg),
         });
     }
-    for u in &mut config.rotor.unbalances {
-        u.phase_deg += args.phase_deg;
-    }
+    config.rotor.turn_unbalances(args.phase_deg);
     if options.support == SupportKind::Sfd && config.sfd.is_none() {
         return Err(CliError::Usage {
             option: "--support",
@@ -275,10 +291,6 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         &out,
         on_progress,
     )?;
-    let step_s = match args.model {
-        ModelArg::HighFidelity => options.time_step_s,
-        ModelArg::Reduced => config.rt.step_s(),
-    };
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
@@ -308,10 +320,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         t,
         "{}: {} drop at {:.0} rpm, support {support_name}, rotor angle at power loss {} deg",
         config.name,
-        match args.model {
-            ModelArg::HighFidelity => "high-fidelity",
-            ModelArg::Reduced => "reduced",
-        },
+        args.model.name(),
         config.rotor.drop_speed_rpm,
         args.phase_deg
     );
@@ -325,7 +334,10 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     let _ = writeln!(
         t,
         "simulated {:.3} s in {:.1} s ({} steps of {:.2e} s)",
-        summary.sim_time_s, wall_time_s, summary.steps, step_s
+        summary.sim_time_s,
+        wall_time_s,
+        summary.steps,
+        args.model.step_s(&config, &options)
     );
     let _ = writeln!(
         t,

@@ -259,9 +259,7 @@ fn run_drop(
     if let (Some(c), Some(sfd)) = (case.sfd_clearance_mm, config.sfd.as_mut()) {
         sfd.radial_clearance_m = c * 1e-3;
     }
-    for u in &mut config.rotor.unbalances {
-        u.phase_deg += phase_deg;
-    }
+    config.rotor.turn_unbalances(phase_deg);
     let fluid_inertia = config.sfd.as_ref().is_some_and(|s| s.fluid_inertia);
     let started = Instant::now();
     let film = if case.support == SupportKind::Sfd {

@@ -142,6 +142,14 @@ fn standard_gravity() -> f64 {
 }
 
 impl RotorConfig {
+    /// Turns every unbalance by `phase_deg`: the same rotor at another angle (the rotor's angle
+    /// at power loss of a drop).
+    pub fn turn_unbalances(&mut self, phase_deg: f64) {
+        for u in &mut self.unbalances {
+            u.phase_deg += phase_deg;
+        }
+    }
+
     /// Axial positions of the nodes, from z = 0.
     pub fn node_positions_m(&self) -> Vec<f64> {
         let mut z = vec![0.0];

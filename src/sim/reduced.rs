@@ -1447,6 +1447,16 @@ impl ReducedModel {
             s.journal_xy_m = o.journal_xy_m;
             s.penetration_m = o.penetration_m;
             s.contact_force_n = o.peak_contact_force_n;
+            s.ball_temperature_rise_c = self.ball_temperature_rise_c(state, b);
+        }
+    }
+
+    /// [`ReducedModel::observe`] and the rest of the sample a drop log holds: friction, slip,
+    /// the races, the damper force and the temperatures (offline drops; the emulator's step
+    /// needs only the whirl tracker's part).
+    pub fn observe_trace(&self, state: &State, out: &Outputs, sample: &mut DropSample) {
+        self.observe(state, out, sample);
+        for ((b, o), s) in out.bearings.iter().enumerate().zip(&mut sample.bearings) {
             s.friction_force_n = o.friction_force_n;
             s.slip_m_s = o.slip_m_s;
             let bearing = &state.bearings[b];
@@ -1461,7 +1471,6 @@ impl ReducedModel {
             s.cage_angle_rad = bearing.cage_angle_rad;
             s.sfd_force_n = o.sfd_force_n;
             s.temperatures_c = bearing.temperatures_c;
-            s.ball_temperature_rise_c = self.ball_temperature_rise_c(state, b);
         }
     }
 
@@ -1679,7 +1688,7 @@ pub fn drop_summary_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
         model.step(&mut state, &inputs, &mut out)?;
         run.steps += 1;
         run.substeps += u64::from(out.substeps);
-        model.observe(&state, &out, &mut sample);
+        model.observe_trace(&state, &out, &mut sample);
         events.clear();
         tracker.push(&sample, &mut events);
         fatigue
