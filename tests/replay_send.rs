@@ -138,10 +138,22 @@ fn touchdown(args: &[&str]) -> common::Output {
     common::run(args)
 }
 
+/// A real-time run of the built-in power loss with its in-process controller, for its log. The
+/// scenario drops the built-in 5 ms shutdown deadline, which a real-time run on a shared VM can
+/// miss (6.8 ms seen once in CI) and which `bus_scenarios` and `rig_controller` test; what is
+/// tested here is the replay of whatever the run logged.
 fn real_run(dir: &Path) -> PathBuf {
     let out = dir.join("run.mcap");
+    let scenario = dir.join("power-loss.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"power loss, for its log\"\nduration_s = 0.3\n[[events]]\nat_s = 0.2\nkind = \"power_loss\"\n[expect]\nshutdown_reason = \"power_loss\"\ndrop_detected = true\n",
+    )
+    .expect("scenario");
     let o = touchdown(&[
         "emulate",
+        "--scenario",
+        scenario.to_str().expect("utf-8"),
         "--duration-s",
         "0.3",
         "--no-publish",
