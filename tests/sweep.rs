@@ -334,6 +334,80 @@ cpus_per_task = 1
     }
 }
 
+/// Reads a drop log with the Python `mcap` package: messages per topic, the `touchdown.run`
+/// metadata's kind and time step, and the `touchdown.summary` metadata.
+const READ_DROP_LOG_PY: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f)
+    counts = {}
+    for _, channel, _ in reader.iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    meta = {m.name: m.metadata for m in reader.iter_metadata()}
+print(json.dumps({
+    "counts": counts,
+    "kind": meta["touchdown.run"]["kind"],
+    "time_step_s": float(meta["touchdown.run"]["time_step_s"]),
+    "summary": json.loads(meta["touchdown.summary"]["summary_json"]),
+}))
+"#;
+
+/// A reduced sweep keeps each case's MCAP log: the reduced drop at its 10 kHz step on the
+/// high-fidelity drop's channels without the energy one, read by Python `mcap`, its summary
+/// the case record's.
+#[test]
+fn a_reduced_sweep_keeps_each_cases_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = plan(
+        dir.path(),
+        "kept",
+        r#"
+base = "paper"
+model = "reduced"
+keep_mcap = true
+[set]
+"drop.duration_s" = 0.03
+"drop.support" = "soft"
+[[axes]]
+path = "auxiliary_bearing.dynamic_friction"
+values = [0.25, 0.45]
+"#,
+    );
+    let out_dir = dir.path().join("out");
+    let out = run(&["sweep", "run", s(&p), "--jobs", "2", "--out", s(&out_dir)]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let mut forces = Vec::new();
+    for case in 0..2 {
+        let log = out_dir.join(format!("mcap/case-{case:06}.mcap"));
+        let read = common::python_json(&["-c", READ_DROP_LOG_PY], &log);
+        assert_eq!(read["kind"], "reduced drop", "{read}");
+        assert_eq!(read["time_step_s"], 1e-4, "{read}");
+        // 0.03 s at 100 us.
+        for topic in ["/rotor/state", "/ab/contact", "/ab/thermal"] {
+            assert_eq!(read["counts"][topic], 300, "{topic}: {read}");
+        }
+        assert!(read["counts"].get("/energy").is_none(), "{read}");
+        let record: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out_dir.join(format!("cases/case-{case:06}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(record["outcome"], "complete", "{record}");
+        for key in [
+            "max_contact_force_n",
+            "max_penetration_um",
+            "first_contact_s",
+        ] {
+            assert_eq!(
+                read["summary"][key], record["summary"][key],
+                "case {case}: {key}"
+            );
+        }
+        forces.push(record["summary"]["max_contact_force_n"].as_f64().unwrap());
+    }
+    assert!(forces[0] > 1000.0 && forces[0] != forces[1], "{forces:?}");
+}
+
 /// A case whose drop fails (a time step far too long for the contacts) is recorded as failed
 /// with its error, listed (exit 1), left out of the merge, and run again by the next `run`; a
 /// kept MCAP log is part of a complete case.

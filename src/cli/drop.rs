@@ -1,4 +1,4 @@
-//! `touchdown drop`: the high-fidelity drop, logged to MCAP.
+//! `touchdown drop`: a drop in the high-fidelity or the reduced model, logged to MCAP.
 
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -10,9 +10,9 @@ use serde::Serialize;
 
 use super::{CliError, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
-use crate::log::drop_log::{DropLog, LoggedModel};
-use crate::sim::drop::{DropEvent, DropSample, DropSummary, DropSystem, SqueezeFilm, simulate};
-use crate::sim::reduced::drop_summary_with;
+use crate::log::drop_log::DropLog;
+use crate::sim::drop::DropSummary;
+use crate::sim::offline::{DropModel, run_drop};
 
 /// Outer-race support, as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -45,20 +45,11 @@ pub enum ModelArg {
     Reduced,
 }
 
-impl ModelArg {
-    /// The name in reports.
-    fn name(self) -> &'static str {
-        match self {
-            ModelArg::HighFidelity => "high-fidelity",
-            ModelArg::Reduced => "reduced",
-        }
-    }
-
-    /// The model's step on this configuration.
-    fn step_s(self, config: &MachineConfig, options: &crate::config::DropConfig) -> f64 {
-        match self {
-            ModelArg::HighFidelity => options.time_step_s,
-            ModelArg::Reduced => config.rt.step_s(),
+impl From<ModelArg> for DropModel {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::HighFidelity => DropModel::HighFidelity,
+            ModelArg::Reduced => DropModel::Reduced,
         }
     }
 }
@@ -115,22 +106,6 @@ struct Report<'a> {
     wall_time_s: f64,
 }
 
-/// Builds the film model for the damper support (the FE Reynolds solver).
-pub(crate) fn film_for(
-    config: &MachineConfig,
-    fluid_inertia: bool,
-) -> Result<Option<Box<dyn SqueezeFilm>>, CliError> {
-    let Some(sfd) = &config.sfd else {
-        return Ok(None);
-    };
-    crate::sim::drop_film::fe_film(sfd, fluid_inertia)
-        .map(Some)
-        .map_err(|reason| CliError::Usage {
-            option: "--support sfd",
-            reason,
-        })
-}
-
 /// `--duration-s`, checked.
 pub(crate) fn positive_duration(t: f64) -> Result<f64, CliError> {
     if t.is_finite() && t > 0.0 {
@@ -158,7 +133,7 @@ pub(crate) fn run_logged(
     config: &MachineConfig,
     options: &crate::config::DropConfig,
     fluid_inertia: bool,
-    model: ModelArg,
+    model: DropModel,
     out: &std::path::Path,
     mut on_progress: impl FnMut(f64),
 ) -> Result<(DropSummary, f64), CliError> {
@@ -166,45 +141,13 @@ pub(crate) fn run_logged(
     if let Some(sfd) = config.sfd.as_mut() {
         sfd.fluid_inertia = fluid_inertia;
     }
-    let logged = match model {
-        ModelArg::HighFidelity => LoggedModel::HighFidelity,
-        ModelArg::Reduced => LoggedModel::Reduced {
-            step_s: model.step_s(&config, options),
-        },
-    };
-    let mut log = DropLog::create(out, &config, options, fluid_inertia, logged)?;
+    let mut log = DropLog::create(out, &config, options, fluid_inertia, model)?;
     let started = Instant::now();
-    let mut log_error = None;
-    let mut on_sample = |sample: &DropSample, events: &[DropEvent]| {
+    let summary = run_drop(&config, options, model, |sample, events| {
         on_progress(sample.time_s);
-        match log.write(sample, events) {
-            Ok(()) => true,
-            Err(e) => {
-                log_error = Some(e);
-                false
-            }
-        }
-    };
-    let summary = match model {
-        ModelArg::HighFidelity => {
-            let film = if options.support == SupportKind::Sfd {
-                film_for(&config, fluid_inertia)?
-            } else {
-                None
-            };
-            let mut system = DropSystem::new(&config, options, film)?;
-            simulate(&mut system, options, &mut on_sample)?.0
-        }
-        ModelArg::Reduced => {
-            drop_summary_with(&config, options, &mut on_sample)
-                .map_err(|e| CliError::Failed(format!("reduced drop: {e}")))?
-                .0
-        }
-    };
+        log.record(sample, events)
+    })?;
     let wall_time_s = started.elapsed().as_secs_f64();
-    if let Some(e) = log_error {
-        return Err(e.into());
-    }
     log.finish(&summary)?;
     Ok((summary, wall_time_s))
 }
@@ -287,7 +230,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         &config,
         &options,
         fluid_inertia,
-        args.model,
+        args.model.into(),
         &out,
         on_progress,
     )?;
@@ -320,7 +263,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         t,
         "{}: {} drop at {:.0} rpm, support {support_name}, rotor angle at power loss {} deg",
         config.name,
-        args.model.name(),
+        DropModel::from(args.model).name(),
         config.rotor.drop_speed_rpm,
         args.phase_deg
     );
@@ -337,7 +280,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         summary.sim_time_s,
         wall_time_s,
         summary.steps,
-        args.model.step_s(&config, &options)
+        DropModel::from(args.model).step_s(&config, &options)
     );
     let _ = writeln!(
         t,

@@ -108,6 +108,9 @@ pub enum CliError {
     /// The drop could not be set up or failed.
     #[error(transparent)]
     Drop(#[from] crate::sim::drop::DropError),
+    /// A drop of either model, offline, failed.
+    #[error(transparent)]
+    OfflineDrop(#[from] crate::sim::offline::OfflineDropError),
     /// A log could not be written or read.
     #[error(transparent)]
     Log(#[from] crate::log::LogError),
@@ -168,6 +171,7 @@ impl CliError {
         match self {
             CliError::Config(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
+            CliError::OfflineDrop(crate::sim::offline::OfflineDropError::Film(_)) => 2,
             CliError::Sweep(e) if e.is_bad_input() => 2,
             CliError::Candump(e) if e.is_bad_input() => 2,
             CliError::Send(e) if e.is_bad_input() => 2,
@@ -182,6 +186,7 @@ impl CliError {
             ) => 2,
             CliError::Modal(_)
             | CliError::Drop(_)
+            | CliError::OfflineDrop(_)
             | CliError::Log(_)
             | CliError::Sfd(_)
             | CliError::Plot(_)

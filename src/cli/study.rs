@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use super::drop::{ModelArg, positive_duration, run_logged, support_name};
+use super::drop::{positive_duration, run_logged, support_name};
 use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
 use crate::plot::{Chart, Mark, Series};
@@ -256,7 +256,7 @@ fn run_case(
         &config,
         &options,
         case.fluid_inertia,
-        ModelArg::HighFidelity,
+        crate::sim::offline::DropModel::HighFidelity,
         &log,
         |t| {
             let now = (t * 1e6) as u64;

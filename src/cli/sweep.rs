@@ -14,7 +14,7 @@ use crate::sweep::exec::run_case;
 use crate::sweep::merge::{Collected, write_merged};
 use crate::sweep::result::{Manifest, Outcome, create_dir, write_atomic};
 use crate::sweep::slurm::{self, ArrayLayout, SCRIPT_FILE};
-use crate::sweep::{Model, Sweep, SweepError, plots};
+use crate::sweep::{Sweep, SweepError, plots};
 
 /// Arguments of `touchdown sweep`.
 #[derive(Debug, Args)]
@@ -110,13 +110,6 @@ fn out_dir(out: &Option<PathBuf>, sweep: &Sweep) -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(format!("sweep-{}", sweep.name)))
 }
 
-fn model_name(model: Model) -> &'static str {
-    match model {
-        Model::HighFidelity => "high-fidelity",
-        Model::Reduced => "reduced",
-    }
-}
-
 /// Merges what `dir` holds, draws the plots and prints the outcome; an error listing the
 /// failed and missing cases when there are any.
 fn finish(dir: &Path, manifest: &Manifest, head: &str) -> Result<(), CliError> {
@@ -171,7 +164,7 @@ fn run_local(args: &RunArgs) -> Result<(), CliError> {
         "sweep {}: {} cases ({} model), {} complete already, {} to run, {jobs} at a time",
         sweep.name,
         sweep.cases.len(),
-        model_name(sweep.model),
+        sweep.model.name(),
         before.complete.len(),
         pending.len()
     );

@@ -8,10 +8,11 @@ use std::time::Instant;
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use super::drop::{film_for, positive_duration, support_name};
+use super::drop::{positive_duration, support_name};
 use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::{MachineConfig, SupportKind};
-use crate::sim::drop::{DropSummary, DropSystem, simulate};
+use crate::sim::drop::DropSummary;
+use crate::sim::offline::{self, DropModel};
 use crate::sim::reduced::{ReducedRun, drop_summary};
 
 /// Peak contact force: reduced within this fraction of the high-fidelity value.
@@ -260,15 +261,8 @@ fn run_drop(
         sfd.radial_clearance_m = c * 1e-3;
     }
     config.rotor.turn_unbalances(phase_deg);
-    let fluid_inertia = config.sfd.as_ref().is_some_and(|s| s.fluid_inertia);
     let started = Instant::now();
-    let film = if case.support == SupportKind::Sfd {
-        film_for(&config, fluid_inertia)?
-    } else {
-        None
-    };
-    let mut system = DropSystem::new(&config, &drop, film)?;
-    let (hf, _) = simulate(&mut system, &drop, |_, _| true)?;
+    let hf = offline::run_drop(&config, &drop, DropModel::HighFidelity, |_, _| true)?;
     let high_fidelity_wall_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
     let (reduced, run): (DropSummary, ReducedRun) =

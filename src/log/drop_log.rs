@@ -1,4 +1,4 @@
-//! The MCAP log of a high-fidelity drop.
+//! The MCAP log of an offline drop, high-fidelity or reduced.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -11,6 +11,7 @@ use serde_json::json;
 use super::{CHUNK_SIZE_BYTES, LogError};
 use crate::config::{DropConfig, MachineConfig};
 use crate::sim::drop::{DropEvent, DropSample, DropSummary};
+use crate::sim::offline::DropModel;
 
 /// Topic of the rotor's spin and journal orbits.
 pub const TOPIC_ROTOR: &str = "/rotor/state";
@@ -40,19 +41,8 @@ pub struct DropLog {
     sequence: u32,
     with_sfd: bool,
     with_energy: bool,
-}
-
-/// The model whose drop a log holds.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum LoggedModel {
-    /// The high-fidelity drop, RK4 at `drop.time_step_s`, with its energy accounting.
-    HighFidelity,
-    /// The reduced real-time model at its step (no energy channel: it does not account each
-    /// term).
-    Reduced {
-        /// The model's step.
-        step_s: f64,
-    },
+    /// The first write that failed, for [`DropLog::finish`].
+    failed: Option<LogError>,
 }
 
 #[derive(Serialize)]
@@ -70,7 +60,7 @@ impl DropLog {
         config: &MachineConfig,
         options: &DropConfig,
         fluid_inertia: bool,
-        model: LoggedModel,
+        model: DropModel,
     ) -> Result<Self, LogError> {
         let io = |cause| LogError::Io {
             path: path.to_path_buf(),
@@ -107,17 +97,16 @@ impl DropLog {
         let resolved = toml::to_string(config).unwrap_or_default();
         let mut meta = BTreeMap::new();
         meta.insert("version".to_string(), env!("CARGO_PKG_VERSION").to_string());
-        let (kind, time_step_s) = match model {
-            LoggedModel::HighFidelity => ("high-fidelity drop", options.time_step_s),
-            LoggedModel::Reduced { step_s } => ("reduced drop", step_s),
-        };
-        meta.insert("kind".to_string(), kind.to_string());
+        meta.insert("kind".to_string(), format!("{} drop", model.name()));
         meta.insert(
             "support".to_string(),
             format!("{:?}", options.support).to_lowercase(),
         );
         meta.insert("fluid_inertia".to_string(), fluid_inertia.to_string());
-        meta.insert("time_step_s".to_string(), time_step_s.to_string());
+        meta.insert(
+            "time_step_s".to_string(),
+            model.step_s(config, options).to_string(),
+        );
         meta.insert("duration_s".to_string(), options.duration_s.to_string());
         meta.insert(
             "sfd_update_interval_s".to_string(),
@@ -145,7 +134,9 @@ impl DropLog {
             channels,
             sequence: 0,
             with_sfd: options.support == crate::config::SupportKind::Sfd,
-            with_energy: model == LoggedModel::HighFidelity,
+            // The reduced model does not account each dissipation term.
+            with_energy: model == DropModel::HighFidelity,
+            failed: None,
         })
     }
 
@@ -247,8 +238,23 @@ impl DropLog {
         Ok(())
     }
 
-    /// Writes the summary as metadata and finalizes the file (summary section, indexes).
+    /// [`DropLog::write`] as a drop's sample callback: `true` to go on. The first error stops
+    /// the drop (`false` from then on) and is [`DropLog::finish`]'s.
+    pub fn record(&mut self, s: &DropSample, events: &[DropEvent]) -> bool {
+        if self.failed.is_none()
+            && let Err(e) = self.write(s, events)
+        {
+            self.failed = Some(e);
+        }
+        self.failed.is_none()
+    }
+
+    /// Writes the summary as metadata and finalizes the file (summary section, indexes); the
+    /// error of a failed [`DropLog::record`], if any.
     pub fn finish(mut self, summary: &DropSummary) -> Result<(), LogError> {
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
         let mc = |cause| LogError::Mcap {
             path: self.path.clone(),
             cause,

@@ -4,5 +4,6 @@ pub mod drop;
 pub mod drop_film;
 pub mod integrator;
 pub mod modal;
+pub mod offline;
 pub mod reduced;
 pub mod reduced_fatigue;

@@ -4,17 +4,17 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::SweepError;
-use super::plan::{Case, Model, Sweep};
+use super::plan::{Case, Sweep};
 use super::result::{CaseRecord, Provenance, mcap_file, temporary_path};
-use crate::config::SupportKind;
-use crate::log::drop_log::{DropLog, LoggedModel};
-use crate::sim::drop::{DropSummary, DropSystem, simulate};
+use crate::log::drop_log::DropLog;
+use crate::sim::drop::DropSummary;
+use crate::sim::offline::{DropModel, run_drop};
 
-/// Runs the drop of `case` with `model`; with `mcap`, logs it there (written under a temporary
-/// name and renamed when finished). `on_progress` gets the simulated time as the high-fidelity
-/// drop advances.
-pub fn run_drop(
-    model: Model,
+/// Runs the drop of `case` in `model`; with `mcap`, logs it there (written under a temporary
+/// name and renamed when finished). `on_progress` gets the simulated time as the drop
+/// advances.
+pub fn run_case_drop(
+    model: DropModel,
     case: &Case,
     mcap: Option<&Path>,
     mut on_progress: impl FnMut(f64),
@@ -24,64 +24,34 @@ pub fn run_drop(
         .drop
         .as_ref()
         .ok_or("the configuration has no [drop] section")?;
-    match model {
-        Model::Reduced => crate::sim::reduced::drop_summary(config, drop)
-            .map(|(summary, _)| summary)
-            .map_err(|e| e.to_string()),
-        Model::HighFidelity => {
-            let film = match (&config.sfd, drop.support) {
-                (Some(sfd), SupportKind::Sfd) => {
-                    Some(crate::sim::drop_film::fe_film(sfd, sfd.fluid_inertia)?)
-                }
-                _ => None,
-            };
-            let mut system = DropSystem::new(config, drop, film).map_err(|e| e.to_string())?;
-            let fluid_inertia = config.sfd.as_ref().is_some_and(|s| s.fluid_inertia);
-            let Some(path) = mcap else {
-                let (summary, _) = simulate(&mut system, drop, |sample, _| {
-                    on_progress(sample.time_s);
-                    true
-                })
-                .map_err(|e| e.to_string())?;
-                return Ok(summary);
-            };
-            if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-            }
-            let tmp = temporary_path(path);
-            let mut log =
-                DropLog::create(&tmp, config, drop, fluid_inertia, LoggedModel::HighFidelity)
-                    .map_err(|e| e.to_string())?;
-            let mut log_error = None;
-            let run = simulate(&mut system, drop, |sample, events| {
-                on_progress(sample.time_s);
-                match log.write(sample, events) {
-                    Ok(()) => true,
-                    Err(e) => {
-                        log_error = Some(e);
-                        false
-                    }
-                }
-            });
-            let finished = match (run, log_error) {
-                (Ok((summary, _)), None) => log
-                    .finish(&summary)
-                    .map(|()| summary)
-                    .map_err(|e| e.to_string()),
-                (Err(e), _) => Err(e.to_string()),
-                (Ok(_), Some(e)) => Err(e.to_string()),
-            };
-            let renamed = finished.and_then(|summary| {
-                std::fs::rename(&tmp, path)
-                    .map(|()| summary)
-                    .map_err(|e| format!("{}: {e}", path.display()))
-            });
-            if renamed.is_err() {
-                let _ = std::fs::remove_file(&tmp);
-            }
-            renamed
-        }
+    let Some(path) = mcap else {
+        return run_drop(config, drop, model, |sample, _| {
+            on_progress(sample.time_s);
+            true
+        })
+        .map_err(|e| e.to_string());
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
+    let tmp = temporary_path(path);
+    let fluid_inertia = config.sfd.as_ref().is_some_and(|s| s.fluid_inertia);
+    let mut log =
+        DropLog::create(&tmp, config, drop, fluid_inertia, model).map_err(|e| e.to_string())?;
+    let logged = run_drop(config, drop, model, |sample, events| {
+        on_progress(sample.time_s);
+        log.record(sample, events)
+    })
+    .map_err(|e| e.to_string())
+    .and_then(|summary| {
+        log.finish(&summary).map_err(|e| e.to_string())?;
+        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(summary)
+    });
+    if logged.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    logged
 }
 
 /// Runs case `case` of `sweep` and stores its result file in `dir` (complete or failed); a
@@ -98,7 +68,7 @@ pub fn run_case(
     let started = Instant::now();
     let mcap = sweep.keep_mcap.then(|| mcap_file(dir, case.index));
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_drop(sweep.model, case, mcap.as_deref(), on_progress)
+        run_case_drop(sweep.model, case, mcap.as_deref(), on_progress)
     }))
     .unwrap_or_else(|panic| {
         let what = panic

@@ -29,7 +29,7 @@ pub mod slurm;
 use std::path::PathBuf;
 
 pub use merge::Collected;
-pub use plan::{Case, Model, SlurmOptions, Sweep};
+pub use plan::{Case, SlurmOptions, Sweep};
 pub use result::Manifest;
 
 /// Everything a sweep can fail with.

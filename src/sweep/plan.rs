@@ -5,7 +5,7 @@
 //! name = "clearance"                 # optional; default: the file's stem
 //! base = "../paper.toml"             # machine configuration, relative to this file; "paper": built in
 //! model = "high_fidelity"            # or "reduced" (the real-time model)
-//! keep_mcap = false                  # also keep each case's MCAP log (high-fidelity only)
+//! keep_mcap = false                  # also keep each case's MCAP log
 //!
 //! [set]                              # fixed settings of every case
 //! "drop.support" = "sfd"
@@ -49,24 +49,13 @@ use super::SweepError;
 use super::path::{ParamPath, Set};
 use crate::config::{ConfigError, MachineConfig, Source, parse_toml};
 use crate::rng::SplitMix64;
+use crate::sim::offline::DropModel;
 
 /// Version tag of a case definition; part of its hash.
 pub const CASE_DEFINITION: &str = "touchdown-sweep-case/1";
 
 /// Most cases a plan may expand to.
 pub const MAX_CASES: usize = 1_000_000;
-
-/// Which drop model runs each case.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Model {
-    /// The high-fidelity drop (`touchdown drop`): every ball, RK4 at `drop.time_step_s`.
-    #[default]
-    HighFidelity,
-    /// The reduced real-time model (`touchdown emulate`'s), run offline as
-    /// `touchdown validate-reduced` does.
-    Reduced,
-}
 
 /// How an axis gives its values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
@@ -104,7 +93,7 @@ struct PlanFile {
     name: Option<String>,
     base: String,
     #[serde(default)]
-    model: Model,
+    model: DropModel,
     #[serde(default)]
     keep_mcap: bool,
     #[serde(default)]
@@ -237,7 +226,7 @@ pub struct Sweep {
     /// The plan file.
     pub plan: PathBuf,
     /// The drop model.
-    pub model: Model,
+    pub model: DropModel,
     /// Whether each case keeps its MCAP log.
     pub keep_mcap: bool,
     /// The axes, in plan order.
@@ -514,7 +503,7 @@ impl Sweep {
             ("auxiliary_bearing", base_config.auxiliary_bearing.is_some()),
             (
                 "amb",
-                file.model == Model::HighFidelity || base_config.amb.is_some(),
+                file.model == DropModel::HighFidelity || base_config.amb.is_some(),
             ),
         ] {
             if !present {
@@ -525,12 +514,6 @@ impl Sweep {
                     ),
                 ));
             }
-        }
-        if file.keep_mcap && file.model == Model::Reduced {
-            return Err(invalid(
-                "keep_mcap",
-                "the reduced model writes no MCAP log: set model = \"high_fidelity\" or keep_mcap = false".into(),
-            ));
         }
         let base = toml::Value::try_from(&base_config)
             .map_err(|e| invalid("base", format!("cannot be written as TOML: {e}")))?;
@@ -791,14 +774,14 @@ impl Sweep {
 /// The hash of a case definition: FNV-1a 64 of the JSON of the definition tag, the model, the
 /// parameters and the resolved configuration.
 fn case_hash(
-    model: Model,
+    model: DropModel,
     parameters: &[(String, serde_json::Value)],
     config: &MachineConfig,
 ) -> String {
     #[derive(Serialize)]
     struct Definition<'a> {
         definition: &'a str,
-        model: Model,
+        model: DropModel,
         parameters: &'a [(String, serde_json::Value)],
         config: &'a MachineConfig,
     }

@@ -19,7 +19,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use serde::{Deserialize, Serialize};
 
 use super::SweepError;
-use super::plan::{AxisKind, Case, Model, Sweep};
+use super::plan::{AxisKind, Case, Sweep};
+use crate::sim::offline::DropModel;
 
 /// The manifest's file name in a sweep directory.
 pub const MANIFEST_FILE: &str = "sweep-cases.json";
@@ -59,7 +60,7 @@ pub struct Manifest {
     /// The sweep's name.
     pub sweep: String,
     /// The drop model.
-    pub model: Model,
+    pub model: DropModel,
     /// Whether each case keeps its MCAP log.
     pub keep_mcap: bool,
     /// The axes in plan order.
