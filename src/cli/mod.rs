@@ -42,7 +42,8 @@ pub enum Command {
     /// rotor on its linear supports.
     #[command(allow_negative_numbers = true)]
     Modal(modal::ModalArgs),
-    /// The high-fidelity drop: the rotor falls onto its auxiliary bearings; logged to MCAP.
+    /// A drop from speed onto the auxiliary bearings, in the high-fidelity model (default) or the
+    /// reduced one; logged to MCAP.
     #[command(allow_negative_numbers = true)]
     Drop(drop::DropArgs),
     /// PNG plots of a logged drop: orbits with the clearance circle, contact forces, speeds.
