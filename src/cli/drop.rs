@@ -205,10 +205,11 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     let fluid_inertia =
         !args.no_fluid_inertia && config.sfd.as_ref().is_none_or(|s| s.fluid_inertia);
     let support_name = support_name(options.support);
+    let model = DropModel::from(args.model);
     let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from(match args.model {
-            ModelArg::HighFidelity => format!("drop-{support_name}.mcap"),
-            ModelArg::Reduced => format!("drop-{support_name}-reduced.mcap"),
+        PathBuf::from(match model {
+            DropModel::HighFidelity => format!("drop-{support_name}.mcap"),
+            DropModel::Reduced => format!("drop-{support_name}-reduced.mcap"),
         })
     });
     let progress = std::io::stderr().is_terminal().then(|| {
@@ -226,14 +227,8 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
             bar.set_position((t * 1e3) as u64);
         }
     };
-    let (summary, wall_time_s) = run_logged(
-        &config,
-        &options,
-        fluid_inertia,
-        args.model.into(),
-        &out,
-        on_progress,
-    )?;
+    let (summary, wall_time_s) =
+        run_logged(&config, &options, fluid_inertia, model, &out, on_progress)?;
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
@@ -263,7 +258,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         t,
         "{}: {} drop at {:.0} rpm, support {support_name}, rotor angle at power loss {} deg",
         config.name,
-        DropModel::from(args.model).name(),
+        model.name(),
         config.rotor.drop_speed_rpm,
         args.phase_deg
     );
@@ -280,7 +275,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         summary.sim_time_s,
         wall_time_s,
         summary.steps,
-        DropModel::from(args.model).step_s(&config, &options)
+        model.step_s(&config, &options)
     );
     let _ = writeln!(
         t,

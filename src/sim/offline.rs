@@ -1,6 +1,6 @@
 //! A drop run offline in either model from the same start: the high-fidelity drop with the FE
-//! damper film, or the reduced real-time model at `rt.rate_hz`. `touchdown drop`, `study` and
-//! `sweep` run their drops through [`run_drop`].
+//! damper film, or the reduced real-time model at `rt.rate_hz`. `touchdown drop`, `study`, `sweep`
+//! and the high-fidelity half of `validate-reduced` run their drops through [`run_drop`].
 
 use serde::{Deserialize, Serialize};
 
