@@ -220,13 +220,11 @@ fn reduced_drop_at_a_rotor_angle_is_validate_reduceds_and_logs_to_mcap() {
         }
     }
 
-    // 0.05 s at 100 us: 500 samples on each state channel; no energy channel (the reduced model
-    // does not account each term).
+    // 0.05 s at 100 us: 500 samples on each state channel and on the energy channel.
     let check = check_mcap(&log);
-    assert_eq!(check["counts"]["/rotor/state"], 500, "{check}");
-    assert_eq!(check["counts"]["/ab/contact"], 500, "{check}");
-    assert_eq!(check["counts"]["/ab/thermal"], 500, "{check}");
-    assert!(check["counts"].get("/energy").is_none(), "{check}");
+    for topic in ["/rotor/state", "/ab/contact", "/ab/thermal", "/energy"] {
+        assert_eq!(check["counts"][topic], 500, "{topic}: {check}");
+    }
     assert_eq!(check["bad_json"], 0);
     assert!(check["counts"]["/events"].as_u64().unwrap() >= 2, "{check}");
 }

@@ -354,8 +354,7 @@ print(json.dumps({
 "#;
 
 /// A reduced sweep keeps each case's MCAP log: the reduced drop at its 10 kHz step on the
-/// high-fidelity drop's channels without the energy one, read by Python `mcap`, its summary
-/// the case record's.
+/// high-fidelity drop's channels, read by Python `mcap`, its summary the case record's.
 #[test]
 fn a_reduced_sweep_keeps_each_cases_log() {
     let dir = tempfile::tempdir().unwrap();
@@ -384,10 +383,9 @@ values = [0.25, 0.45]
         assert_eq!(read["kind"], "reduced drop", "{read}");
         assert_eq!(read["time_step_s"], 1e-4, "{read}");
         // 0.03 s at 100 us.
-        for topic in ["/rotor/state", "/ab/contact", "/ab/thermal"] {
+        for topic in ["/rotor/state", "/ab/contact", "/ab/thermal", "/energy"] {
             assert_eq!(read["counts"][topic], 300, "{topic}: {read}");
         }
-        assert!(read["counts"].get("/energy").is_none(), "{read}");
         let record: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(out_dir.join(format!("cases/case-{case:06}.json"))).unwrap(),
         )

@@ -40,7 +40,6 @@ pub struct DropLog {
     channels: [u16; 6],
     sequence: u32,
     with_sfd: bool,
-    with_energy: bool,
     /// The first write that failed, for [`DropLog::finish`].
     failed: Option<LogError>,
 }
@@ -134,8 +133,6 @@ impl DropLog {
             channels,
             sequence: 0,
             with_sfd: options.support == crate::config::SupportKind::Sfd,
-            // The reduced model does not account each dissipation term.
-            with_energy: model == DropModel::HighFidelity,
             failed: None,
         })
     }
@@ -224,9 +221,7 @@ impl DropLog {
             &json!({"time_s": s.time_s, "bearings": thermal}),
         )?;
         let d = s.dissipated_j;
-        if self.with_energy {
-            self.put(3, s.time_s, &json!({"time_s": s.time_s, "friction_j": d[0], "contact_damping_j": d[1], "drag_j": d[2], "sfd_j": d[3], "heat_to_ambient_j": d[4]}))?;
-        }
+        self.put(3, s.time_s, &json!({"time_s": s.time_s, "friction_j": d[0], "contact_damping_j": d[1], "drag_j": d[2], "sfd_j": d[3], "heat_to_ambient_j": d[4]}))?;
         for e in events {
             let (t, v) = match e {
                 DropEvent::FirstContact { time_s, .. } | DropEvent::WhirlOnset { time_s, .. } => {

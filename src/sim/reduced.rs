@@ -44,8 +44,8 @@ use crate::model::rotor::{Dof, Rotor, dof};
 use crate::model::sfd::{FilmCoefficients, SfdError, SfdTable};
 use crate::model::thermal::{BALLS, HeatSources, LUMPS, ThermalNetwork};
 use crate::sim::drop::{
-    BearingSample, DropEvent, DropSample, DropSummary, WhirlTracker, levitated_full_state,
-    thermal_network,
+    BearingSample, DropEvent, DropSample, DropSummary, ENERGY_TERMS, EnergyTerms, WhirlTracker,
+    levitated_full_state, thermal_network,
 };
 use crate::sim::reduced_fatigue::{FatigueSample, ReducedFatigue};
 
@@ -425,9 +425,11 @@ pub struct State {
     pub bus: Bus,
     /// Steps since the thermal network's last update.
     pub thermal_steps: u32,
-    /// Energy dissipated so far by the rotor contacts' friction, the ball set's rolling
-    /// damping, and the damper films.
-    pub dissipated_j: [f64; 3],
+    /// Energy dissipated so far, as the high-fidelity drop counts it: the rotor contacts'
+    /// friction, contact damping (the series contact's, the ball set's rolling damping, the
+    /// housing contact's), the drag torques, the damper films; and the heat the thermal
+    /// networks have lost to ambient.
+    pub dissipated_j: [f64; ENERGY_TERMS],
 }
 
 /// One auxiliary bearing's outputs of a step.
@@ -861,7 +863,7 @@ impl ReducedModel {
             amb: [[AxisState::default(); 2]; BEARINGS],
             bus: Bus::charged(&self.amb),
             thermal_steps: 0,
-            dissipated_j: [0.0; 3],
+            dissipated_j: [0.0; ENERGY_TERMS],
         }
     }
 
@@ -989,8 +991,10 @@ impl ReducedModel {
                     sliding_w: bs.heat_j[1] / interval,
                 };
                 let mut rate = [0.0; LUMPS];
-                self.thermal
+                let to_ambient_w = self
+                    .thermal
                     .derivative(&bs.temperatures_c, &heat, &mut rate);
+                state.dissipated_j[4] += to_ambient_w * interval;
                 for (t, r) in bs.temperatures_c.iter_mut().zip(rate) {
                     *t += r * interval;
                 }
@@ -1240,10 +1244,12 @@ impl ReducedModel {
             let turned_rad = 0.5 * h * (previous_rad_s + bs.inner_speed_rad_s);
             bs.inner_angle_rad = (bs.inner_angle_rad + turned_rad).rem_euclid(TAU);
             bs.cage_angle_rad = (bs.cage_angle_rad + self.cage_ratio * turned_rad).rem_euclid(TAU);
-            bs.heat_j[0] += (-drag_n_m[b] * bs.inner_speed_rad_s + rolling_power_w[b]) * h;
+            let drag_w = -drag_n_m[b] * bs.inner_speed_rad_s;
+            bs.heat_j[0] += (drag_w + rolling_power_w[b]) * h;
             bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
             state.dissipated_j[0] += (friction_n[b] * slip_m_s[b]).abs() * h;
             state.dissipated_j[1] += rolling_power_w[b] * h;
+            state.dissipated_j[2] += drag_w * h;
         }
         for (b, slip) in slip_m_s.iter().enumerate() {
             let sfd = self.advance_outer(state, held, b, h);
@@ -1259,6 +1265,7 @@ impl ReducedModel {
                 state.bearings[b].inner_speed_rad_s,
                 held.friction_coefficient[b],
             );
+            state.dissipated_j[1] += c.damping_power_w * h;
             o.contact_force_n = c.normal_n;
             o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
             o.friction_force_n = held.friction_coefficient[b] * c.normal_n;
@@ -1371,6 +1378,7 @@ impl ReducedModel {
             add_radial_stiffness(&mut stiff, c.nrm, c.slope_n_m, c.normal_n / c.radius_m);
         }
         let mut film_force = [0.0; 2];
+        let mut housing_damping_w = 0.0;
         if let Some(table) = &self.film {
             let r = x[0].hypot(x[1]);
             let limit = MAX_FILM_ECCENTRICITY * self.sfd_clearance_m;
@@ -1395,6 +1403,7 @@ impl ReducedModel {
                 let rate = nrm[0] * v[0] + nrm[1] * v[1];
                 let elastic = self.housing_stiffness * pen.powf(LINE_EXPONENT);
                 let f = (elastic * (1.0 + 1.5 * self.damping_s_m * rate)).max(0.0);
+                housing_damping_w = (f - elastic) * rate;
                 force[0] -= f * nrm[0];
                 force[1] -= f * nrm[1];
                 let slope = LINE_EXPONENT * elastic / pen;
@@ -1428,7 +1437,8 @@ impl ReducedModel {
         for (k, f) in film_force.iter_mut().enumerate() {
             *f -= damping[k][0] * v_new[0] + damping[k][1] * v_new[1];
         }
-        state.dissipated_j[2] -= (film_force[0] * v_new[0] + film_force[1] * v_new[1]) * h;
+        state.dissipated_j[1] += housing_damping_w * h;
+        state.dissipated_j[3] -= (film_force[0] * v_new[0] + film_force[1] * v_new[1]) * h;
         film_force
     }
 
@@ -1437,12 +1447,41 @@ impl ReducedModel {
         self.polar_inertia_kg_m2
     }
 
+    /// The state's energy by kind, as [`crate::sim::drop::DropSystem::energy`] counts the
+    /// high-fidelity drop's, for energy balances: the outer races carry the inner races and
+    /// balls; the contacts' potentials (a few joules at most) are left out. Allocates.
+    pub fn energy(&self, state: &State) -> EnergyTerms {
+        let n = self.n;
+        let p = DVector::from_column_slice(&state.rotor[..n]);
+        let pd = DVector::from_column_slice(&state.rotor[n..]);
+        let gravity_n = &self.reduced_mass * &self.gravity_accel;
+        let mut lateral_kinetic_j = 0.5 * pd.dot(&(&self.reduced_mass * &pd));
+        let mut potential_j = 0.5 * p.dot(&(&self.reduced_stiffness * &p)) - p.dot(&gravity_n);
+        let mut inner_spin_j = 0.0;
+        for bs in &state.bearings {
+            inner_spin_j += 0.5 * self.inner_inertia_kg_m2 * bs.inner_speed_rad_s.powi(2);
+            let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
+            lateral_kinetic_j += 0.5 * self.outer_mass_kg * (v[0] * v[0] + v[1] * v[1]);
+            potential_j += self.outer_mass_kg * self.gravity_m_s2 * x[1];
+            if self.support != SupportKind::Fixed {
+                potential_j += 0.5 * self.cage_stiffness_n_m * (x[0] * x[0] + x[1] * x[1]);
+            }
+        }
+        EnergyTerms {
+            rotor_spin_j: 0.5 * self.polar_inertia_kg_m2 * state.spin_speed_rad_s.powi(2),
+            inner_spin_j,
+            lateral_kinetic_j,
+            potential_j,
+        }
+    }
+
     /// Fills the drop observables [`WhirlTracker`] judges (journals, penetrations, the step's
-    /// peak contact forces, ball temperatures) from a state and its step's outputs. `sample`
-    /// must hold [`BEARINGS`] bearings.
+    /// peak contact forces, ball temperatures, the energy dissipated) from a state and its
+    /// step's outputs. `sample` must hold [`BEARINGS`] bearings.
     pub fn observe(&self, state: &State, out: &Outputs, sample: &mut DropSample) {
         sample.time_s = state.time_s;
         sample.spin_speed_rad_s = state.spin_speed_rad_s;
+        sample.dissipated_j = state.dissipated_j;
         for ((b, o), s) in out.bearings.iter().enumerate().zip(&mut sample.bearings) {
             s.journal_xy_m = o.journal_xy_m;
             s.penetration_m = o.penetration_m;
@@ -1527,8 +1566,10 @@ fn normal_force(
     ];
     let offset_rate_m_s = friction_ratio / resultant * p.ball_share * rate;
     let tangential_m_s = -nrm[1] * v[0] + nrm[0] * v[1];
+    let normal_n = (p.force_n + p.damping_n_s_m * rate).max(0.0);
     Contact {
-        normal_n: (p.force_n + p.damping_n_s_m * rate).max(0.0),
+        normal_n,
+        damping_power_w: (normal_n - p.force_n) * rate,
         slope_n_m: p.stiffness_n_m,
         radius_m: along_m,
         inner_distance_m: along_m - p.ball_deflection_m / resultant,
@@ -1546,6 +1587,8 @@ fn normal_force(
 #[derive(Debug, Clone, Copy, Default)]
 struct Contact {
     normal_n: f64,
+    /// Power of the contact damping (the normal force's part beyond the elastic, times ṙ).
+    damping_power_w: f64,
     slope_n_m: f64,
     /// The journal's distance from the outer race along the normal, A.
     radius_m: f64,
