@@ -10,7 +10,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use touchdown::config::MachineConfig;
-use touchdown::emulator::run::{RunReport, run};
+use touchdown::emulator::run::{RunOptions, RunReport, run};
 use touchdown::rig::controller::Fault;
 use touchdown::scenario::Scenario;
 
@@ -25,12 +25,25 @@ fn scenarios() -> Vec<PathBuf> {
     files
 }
 
+/// One real-time run at a time: two emulators' solver threads, each SCHED_FIFO with its spin
+/// wait, would take both cores of a 2-core machine from the controllers and bridges beside
+/// them (a machine runs one emulator).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// A real-time run of `scenario` as the only one running.
+fn run_alone(config: &MachineConfig, scenario: &Scenario, options: &RunOptions) -> RunReport {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    run(config, scenario, options).expect("run")
+}
+
 fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
     let config = MachineConfig::paper().expect("paper machine");
     let scenario = Scenario::load_or_default(Some(path)).expect("scenario");
     let options =
         common::loopback_run_options(&config, &scenario, log, fault, "tests/bus_scenarios.rs");
-    let report = run(&config, &scenario, &options).expect("run");
+    let report = run_alone(&config, &scenario, &options);
     (scenario, report)
 }
 
@@ -216,7 +229,7 @@ fn each_drops_damage_reaches_the_controller_and_the_life_left_follows() {
         Fault::None,
         "tests/bus_scenarios.rs",
     );
-    let report = run(&config, &scenario, &options).expect("run");
+    let report = run_alone(&config, &scenario, &options);
     let fatigue = &report.fatigue;
     println!("{}", serde_json::to_string(fatigue).expect("JSON"));
     assert_eq!(fatigue.error, None);
