@@ -20,18 +20,12 @@ fn drop(support: SupportKind, duration_s: f64) -> (EnergyTerms, EnergyTerms, Sta
     let (q, qd) = levitated_full_state(&config, &drop, &rotor).expect("levitated");
     let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
     let mut state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
-    let inputs = Inputs {
-        powered: false,
-        amplifiers_enabled: false,
-        levitation_enabled: false,
-        drive_enabled: false,
-        speed_setpoint_rad_s: 0.0,
-        brake: false,
-    };
     let start = model.energy(&state);
     let mut out = Outputs::default();
     for _ in 0..(duration_s / model.step_s()).round() as u64 {
-        model.step(&mut state, &inputs, &mut out).expect("step");
+        model
+            .step(&mut state, &Inputs::UNPOWERED, &mut out)
+            .expect("step");
     }
     (start, model.energy(&state), state)
 }
@@ -54,10 +48,9 @@ fn residual(e0: &EnergyTerms, e1: &EnergyTerms, state: &State) -> (f64, f64, Str
     (lost, lost - dissipated - gained, text)
 }
 
-/// On the squirrel cage, 80 ms (the high-fidelity test's case): within 1%.
-#[test]
-fn lost_spin_energy_matches_dissipation_on_the_soft_support() {
-    let (e0, e1, state) = drop(SupportKind::Soft, 0.08);
+/// Runs the drop and checks its balance within 1% of the spin energy lost.
+fn assert_balance(support: SupportKind, duration_s: f64) {
+    let (e0, e1, state) = drop(support, duration_s);
     let (lost, residual, text) = residual(&e0, &e1, &state);
     assert!(lost > 100.0, "the drop must brake the rotor: {text}");
     assert!(
@@ -67,15 +60,14 @@ fn lost_spin_energy_matches_dissipation_on_the_soft_support() {
     assert!(state.dissipated_j.iter().all(|&w| w >= 0.0), "{text}");
 }
 
+/// On the squirrel cage, 80 ms (the high-fidelity test's case): within 1%.
+#[test]
+fn lost_spin_energy_matches_dissipation_on_the_soft_support() {
+    assert_balance(SupportKind::Soft, 0.08);
+}
+
 /// In the damper (the film dissipating too), 0.2 s, through the whirl's onset: within 1%.
 #[test]
 fn lost_spin_energy_matches_dissipation_in_the_damper() {
-    let (e0, e1, state) = drop(SupportKind::Sfd, 0.2);
-    let (lost, residual, text) = residual(&e0, &e1, &state);
-    assert!(lost > 100.0, "the drop must brake the rotor: {text}");
-    assert!(
-        residual.abs() < 0.01 * lost,
-        "residual {residual:.2} J: {text}"
-    );
-    assert!(state.dissipated_j.iter().all(|&w| w >= 0.0), "{text}");
+    assert_balance(SupportKind::Sfd, 0.2);
 }

@@ -383,6 +383,18 @@ pub struct Inputs {
     pub brake: bool,
 }
 
+impl Inputs {
+    /// No power, nothing enabled, no brake: the offline drop's inputs.
+    pub const UNPOWERED: Inputs = Inputs {
+        powered: false,
+        amplifiers_enabled: false,
+        levitation_enabled: false,
+        drive_enabled: false,
+        speed_setpoint_rad_s: 0.0,
+        brake: false,
+    };
+}
+
 /// One auxiliary bearing's state.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BearingState {
@@ -1706,14 +1718,7 @@ pub fn drop_summary_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
         &qd,
         config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0,
     );
-    let inputs = Inputs {
-        powered: false,
-        amplifiers_enabled: false,
-        levitation_enabled: false,
-        drive_enabled: false,
-        speed_setpoint_rad_s: 0.0,
-        brake: false,
-    };
+    let inputs = Inputs::UNPOWERED;
     let steps = (drop.duration_s / model.step_s()).round() as u64;
     let mut tracker = WhirlTracker::new(
         BEARINGS,
