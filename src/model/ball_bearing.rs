@@ -423,6 +423,7 @@ pub struct BallSetTable {
     force_n: Vec<f64>,
     rolling_damping_n_m_s: Vec<f64>,
     radial_damping_n_s_m: Vec<f64>,
+    axial_n: Vec<f64>,
 }
 
 impl BallBearing {
@@ -447,12 +448,15 @@ impl BallBearing {
         // term as the inner race moves along the load at ḋ: power ∝ ḋ²), each averaged over the
         // cage angles.
         let (dpsi, dd) = (1e-4, 1e-4 * step_m);
-        let rows: Vec<(f64, f64, f64)> = (0..points)
+        // And the axial load the inner race carries, Σ Q_i sin α_i (the drag torque's F_a,
+        // eq. 28-29: the balls' centrifugal wedging loads the angular contacts even unloaded).
+        let rows: Vec<(f64, f64, f64, f64)> = (0..points)
             .map(|k| {
                 let d = k as f64 * step_m;
                 let mut force = 0.0;
                 let mut rolling = 0.0;
                 let mut radial = 0.0;
+                let mut axial = 0.0;
                 for c in 0..samples {
                     let at = |offset: f64, angle: f64| Races {
                         inner_xy_m: [offset, 0.0],
@@ -468,6 +472,7 @@ impl BallBearing {
                         let (_, b) = self.equilibrium_ball(&turned, j, ball);
                         let (_, e) = self.equilibrium_ball(&pushed, j, ball);
                         force -= a.force_on_inner_n[0];
+                        axial += a.inner_elastic_n.max(0.0) * a.inner_angle_rad.sin();
                         let deflection = |q: f64, k: f64| (q.max(0.0) / k).powf(2.0 / 3.0);
                         for (qa, qb, qe, k) in [
                             (
@@ -491,7 +496,7 @@ impl BallBearing {
                     }
                 }
                 let n = samples as f64;
-                (force / n, rolling / n, radial / n)
+                (force / n, rolling / n, radial / n, axial / n)
             })
             .collect();
         BallSetTable {
@@ -499,11 +504,53 @@ impl BallBearing {
             force_n: rows.iter().map(|r| r.0).collect(),
             rolling_damping_n_m_s: rows.iter().map(|r| r.1).collect(),
             radial_damping_n_s_m: rows.iter().map(|r| r.2).collect(),
+            axial_n: rows.iter().map(|r| r.3).collect(),
         }
     }
 }
 
+/// [`BallSetTable`]'s quantities at one radial displacement.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BallSetSample {
+    /// Radial load ([`BallSetTable::force_n`]).
+    pub force_n: f64,
+    /// Its slope ([`BallSetTable::stiffness_n_m`]).
+    pub stiffness_n_m: f64,
+    /// Radial damping ([`BallSetTable::radial_damping_n_s_m`]).
+    pub radial_damping_n_s_m: f64,
+    /// Rolling damping ([`BallSetTable::rolling_damping_n_m_s`]).
+    pub rolling_damping_n_m_s: f64,
+    /// Axial load on the inner race ([`BallSetTable::axial_n`]).
+    pub axial_n: f64,
+}
+
 impl BallSetTable {
+    /// Every quantity at a radial displacement, the interval found once (the real-time
+    /// model's lookup). Allocation-free.
+    pub fn sample(&self, deflection_m: f64) -> BallSetSample {
+        let x = deflection_m.max(0.0) / self.step_m;
+        let last = self.force_n.len() - 1;
+        if deflection_m <= 0.0 || x >= last as f64 {
+            return BallSetSample {
+                force_n: self.force_n(deflection_m),
+                stiffness_n_m: self.stiffness_n_m(deflection_m),
+                radial_damping_n_s_m: self.radial_damping_n_s_m(deflection_m),
+                rolling_damping_n_m_s: self.rolling_damping_n_m_s(deflection_m),
+                axial_n: self.axial_n(deflection_m),
+            };
+        }
+        let k = x as usize;
+        let f = x - k as f64;
+        let lerp = |v: &[f64]| v[k] * (1.0 - f) + v[k + 1] * f;
+        BallSetSample {
+            force_n: lerp(&self.force_n),
+            stiffness_n_m: (self.force_n[k + 1] - self.force_n[k]) / self.step_m,
+            radial_damping_n_s_m: lerp(&self.radial_damping_n_s_m),
+            rolling_damping_n_m_s: lerp(&self.rolling_damping_n_m_s),
+            axial_n: lerp(&self.axial_n),
+        }
+    }
+
     /// Rolling damping H at a radial displacement: the balls' contact damping (eq. 23-24) as
     /// the load direction turns against the cage at ψ̇ dissipates H ψ̇² (linear between points;
     /// beyond the table ∝ δ^3.5, from Q ∝ δ^1.5 and (∂δ/∂ψ)² ∝ δ²).
@@ -552,6 +599,38 @@ impl BallSetTable {
         let k = x as usize;
         let f = x - k as f64;
         self.force_n[k] * (1.0 - f) + self.force_n[k + 1] * f
+    }
+
+    /// Axial load Σ Q_i sin α_i the balls put on the inner race at a radial displacement
+    /// (linear between points; beyond the table in proportion to the radial load).
+    pub fn axial_n(&self, deflection_m: f64) -> f64 {
+        let x = deflection_m.max(0.0) / self.step_m;
+        let last = self.axial_n.len() - 1;
+        if x >= last as f64 {
+            let radial_n = self.force_n[last];
+            return if radial_n > 0.0 {
+                self.axial_n[last] * self.force_n(deflection_m) / radial_n
+            } else {
+                self.axial_n[last]
+            };
+        }
+        let k = x as usize;
+        let f = x - k as f64;
+        self.axial_n[k] * (1.0 - f) + self.axial_n[k + 1] * f
+    }
+
+    /// Slope dF/dδ of [`BallSetTable::force_n`] (its interval's, or the δ^1.5 law's beyond).
+    pub fn stiffness_n_m(&self, deflection_m: f64) -> f64 {
+        if deflection_m <= 0.0 {
+            return 0.0;
+        }
+        let x = deflection_m / self.step_m;
+        let last = self.force_n.len() - 1;
+        if x >= last as f64 {
+            return 1.5 * self.force_n(deflection_m) / deflection_m;
+        }
+        let k = x as usize;
+        (self.force_n[k + 1] - self.force_n[k]) / self.step_m
     }
 }
 

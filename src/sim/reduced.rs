@@ -4,21 +4,19 @@
 //!
 //! - Rotor: Craig–Bampton reduction ([`ReducedRotor`]) with the auxiliary-bearing and
 //!   magnetic-bearing nodes as boundary, gyroscopic coupling (eq. 42), unbalance, gravity, spin.
-//! - Auxiliary bearing: the inner race quasi-static, so the rotor–inner-race line contact (eq. 36)
-//!   and the quasi-static ball set ([`crate::model::ball_bearing::BallSetTable`]) act in series as one radial spring between
-//!   journal and outer race, tabulated once ([`SeriesContact`]), with each contact's
-//!   Hunt–Crossley damping (eq. 23, 24, 36) on its own share of the overlap rate.
-//!   The massless inner race is in equilibrium under the journal's normal and friction forces
-//!   (eq. 25, 33-34) and the ball set's, so the ball set deflects along their resultant: the
-//!   inner race sits off the journal–outer-race line by δ_balls sin γ (tan γ = F_t/F_N), which
-//!   tilts the contact normal and gives the normal force a tangential component against the
-//!   friction. The balls' contact damping as the load zone turns against the
-//!   cage is kept as a rolling damping ([`crate::model::ball_bearing::BallSetTable::rolling_damping_n_m_s`]).
-//! - Friction: the Stribeck law (eq. 39-41) on the slip of journal over inner race. Near stick its
-//!   slope makes the slip relax in well under a microsecond, so the friction force of a substep
-//!   is solved implicitly: F = F_N μ(v + h a − h F/m_slip), with m_slip the slip's effective mass
-//!   (journal, rotor spin and inner-race spin). The inner race's spin (eq. 32) then advances with
-//!   that force and its drag torque (eq. 28-31).
+//! - Auxiliary bearing: the inner race a body of its own in the plane (eq. 25 with its mass),
+//!   between the rotor–inner-race line contact (eq. 36, Hunt–Crossley damping) and the
+//!   quasi-static ball set ([`BallSetRows`]: the balls' radial load for the races' offset, their
+//!   contact damping (eq. 23-24) as the offset changes and as the load zone turns against the
+//!   cage). Its mode on the two contacts (6-9 kHz at drop loads) sets the substep in contact,
+//!   about three a cycle: stable, the ringing an impact leaves damped by RK4 as well as by the
+//!   contacts, the whirl it carries converged.
+//! - Friction: the Stribeck law (eq. 39-41) on the slip of journal over inner race (eq. 41).
+//!   Near stick its slope makes the slip relax in well under a microsecond, so the friction
+//!   coefficient of a substep is solved implicitly: F = F_N μ(v + h a − h F/m_slip), with m_slip
+//!   the slip's effective mass (journal, inner race, rotor spin and inner-race spin), and held
+//!   over the substep. The inner race's spin (eq. 32) then advances with the substep's mean
+//!   friction and its drag torque (eq. 28-31).
 //! - Outer race: fixed, on its squirrel cage, or on the cage in the damper, with the film from the
 //!   FE-built coefficient table ([`SfdTable`], eq. 9-12) and the housing contact past the film.
 //!   Its mass with the added mass is small next to the film damping and the contact stiffness,
@@ -37,8 +35,8 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::config::{MachineConfig, SupportKind};
 use crate::model::amb::{AmbParams, AxisInput, AxisState, Bus};
-use crate::model::ball_bearing::{BallBearing, DragTorque};
-use crate::model::contact::{Stribeck, line_contact_stiffness};
+use crate::model::ball_bearing::{BallBearing, BallSetSample, BallSetTable, DragTorque};
+use crate::model::contact::{Stribeck, hertz_force_n, line_contact_stiffness};
 use crate::model::rotor::reduced::{ReducedRotor, ReductionError};
 use crate::model::rotor::{Dof, Rotor, dof};
 use crate::model::sfd::{FilmCoefficients, SfdError, SfdTable};
@@ -61,6 +59,13 @@ const MAX_FILM_ECCENTRICITY: f64 = 0.95;
 
 /// ω_max·h of the free rotor's RK4 substep (RK4 is stable to 2.78).
 const FREE_STABILITY_PRODUCT: f64 = 2.0;
+
+/// ω·h of the inner race's mode (at the static load rating) in an RK4 substep in contact:
+/// within RK4's stability limit of 2√2, about 3 substeps a cycle. The ringing an impact leaves
+/// in the race is damped by RK4 rather than resolved (the first impacts' peak force 7% low);
+/// the whirl is carried: on the soft support a substep a quarter as long moves the medians of
+/// eight drops by under 2% (tests/reduced_drop.rs).
+const INNER_STABILITY_PRODUCT: f64 = 2.0;
 
 /// Errors of building the reduced model.
 #[derive(Debug, thiserror::Error)]
@@ -177,47 +182,23 @@ impl ReducedError {
     }
 }
 
-/// Rotor–inner-race line contact in series with the quasi-static ball set, tabulated: the
-/// normal force for the radial overlap g = |journal − outer race| − clearance, with
-/// g(F) = (F/K_l)^0.9 + δ_balls(F) (eq. 36 and the ball set's load–deflection curve), and the
-/// stack's contact damping. Each contact damps its own deflection rate (eq. 23, 24, 36), and of
-/// an overlap rate ġ the line contact takes s_l ġ and the ball set s_b ġ (s_l + s_b = 1, the
-/// shares of the compliance), so the stack dissipates c ġ² with
-/// c = 1.5 β F s_l² + C_balls s_b² ([`crate::model::ball_bearing::BallSetTable::radial_damping_n_s_m`]): well below the
-/// 1.5 β F of a single contact, as the ball set's two contacts per ball split its share again.
+/// The quasi-static ball set ([`BallSetTable`]) at evenly spaced inner-race speeds (the balls'
+/// centrifugal force softens the set as the cage speeds up), interpolated linearly in speed:
+/// the radial load between the inner and outer races for the inner race's offset, with the
+/// balls' contact damping as the offset changes and as the load zone turns against the cage.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SeriesContact {
-    step_m: f64,
-    force_n: Vec<f64>,
-    ball_deflection_m: Vec<f64>,
-    ball_share: Vec<f64>,
-    damping_n_s_m: Vec<f64>,
-    rolling_damping_n_m_s: Vec<f64>,
-}
-
-/// [`SeriesContact`] tables at evenly spaced inner-race speeds (the balls' centrifugal force
-/// softens the set as the cage speeds up), interpolated linearly in speed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SeriesContactSet {
+pub struct BallSetRows {
     speed_step_rad_s: f64,
-    rows: Vec<SeriesContact>,
+    rows: Vec<BallSetTable>,
 }
 
-impl SeriesContactSet {
-    /// Tables at `rows` speeds from 0 to `max_speed_rad_s` (held beyond).
-    pub fn new(
-        bearing: &BallBearing,
-        line_stiffness: f64,
-        max_speed_rad_s: f64,
-        rows: usize,
-    ) -> Self {
+impl BallSetRows {
+    /// Tables up to 200 µm at `rows` speeds from 0 to `max_speed_rad_s` (held beyond).
+    pub fn new(bearing: &BallBearing, max_speed_rad_s: f64, rows: usize) -> Self {
         let rows = rows.max(2);
         let speed_step_rad_s = max_speed_rad_s / (rows - 1) as f64;
         let rows = (0..rows)
-            .map(|k| {
-                let balls = bearing.ball_set_table(200e-6, 101, 2, k as f64 * speed_step_rad_s);
-                SeriesContact::new(line_stiffness, bearing.damping_s_m, &balls, 400e-6, 401)
-            })
+            .map(|k| bearing.ball_set_table(200e-6, 101, 2, k as f64 * speed_step_rad_s))
             .collect();
         Self {
             speed_step_rad_s,
@@ -225,143 +206,30 @@ impl SeriesContactSet {
         }
     }
 
-    /// The contact at overlap `g_m` with the inner race at `inner_speed_rad_s`.
-    pub fn at(&self, g_m: f64, inner_speed_rad_s: f64) -> SeriesPoint {
+    /// The ball set at offset `deflection_m` with the inner race at `inner_speed_rad_s`; the load
+    /// never negative (where the balls' centrifugal wedging leaves the table below zero near no
+    /// offset, the races carry nothing, and nothing stiffens them).
+    pub fn at(&self, deflection_m: f64, inner_speed_rad_s: f64) -> BallSetSample {
         let last = self.rows.len() - 1;
         let x = (inner_speed_rad_s.abs() / self.speed_step_rad_s).min(last as f64);
         let k = (x as usize).min(last - 1);
         let f = x - k as f64;
-        let (a, b) = (self.rows[k].at(g_m), self.rows[k + 1].at(g_m));
+        let (a, b) = (
+            self.rows[k].sample(deflection_m),
+            self.rows[k + 1].sample(deflection_m),
+        );
         let mix = |p: f64, q: f64| p + (q - p) * f;
-        SeriesPoint {
-            force_n: mix(a.force_n, b.force_n),
-            stiffness_n_m: mix(a.stiffness_n_m, b.stiffness_n_m),
-            ball_deflection_m: mix(a.ball_deflection_m, b.ball_deflection_m),
-            ball_share: mix(a.ball_share, b.ball_share),
-            damping_n_s_m: mix(a.damping_n_s_m, b.damping_n_s_m),
+        let force_n = mix(a.force_n, b.force_n);
+        BallSetSample {
+            force_n: force_n.max(0.0),
+            stiffness_n_m: if force_n > 0.0 {
+                mix(a.stiffness_n_m, b.stiffness_n_m)
+            } else {
+                0.0
+            },
+            radial_damping_n_s_m: mix(a.radial_damping_n_s_m, b.radial_damping_n_s_m),
             rolling_damping_n_m_s: mix(a.rolling_damping_n_m_s, b.rolling_damping_n_m_s),
-        }
-    }
-}
-
-/// The series contact at one overlap.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct SeriesPoint {
-    /// Elastic normal force.
-    pub force_n: f64,
-    /// Its slope dF/dg.
-    pub stiffness_n_m: f64,
-    /// The ball set's share of the overlap (the inner race's offset from the outer race).
-    pub ball_deflection_m: f64,
-    /// The ball set's share of an overlap change, s_b = dδ_balls/dg.
-    pub ball_share: f64,
-    /// The stack's contact damping: the normal force is F + c ġ.
-    pub damping_n_s_m: f64,
-    /// The ball set's rolling damping at that deflection ([`crate::model::ball_bearing::BallSetTable::rolling_damping_n_m_s`]).
-    pub rolling_damping_n_m_s: f64,
-}
-
-impl SeriesContact {
-    /// Tabulates up to `max_overlap_m` at `points` overlaps by inverting g(F) (bisection on F),
-    /// with β = `line_damping_s_m` in the line contact (eq. 36).
-    pub fn new(
-        line_stiffness: f64,
-        line_damping_s_m: f64,
-        balls: &crate::model::ball_bearing::BallSetTable,
-        max_overlap_m: f64,
-        points: usize,
-    ) -> Self {
-        let points = points.max(2);
-        let step_m = max_overlap_m / (points - 1) as f64;
-        // Ball deflection for a load, by bisection. At speed the balls' centrifugal force can
-        // leave the table slightly negative near zero deflection: the load reaches the inner
-        // race once the table turns positive.
-        let ball_deflection = |f: f64| {
-            let (mut lo, mut hi) = (0.0, 1e-6);
-            while balls.force_n(hi) < f.max(1e-9) {
-                hi *= 2.0;
-            }
-            for _ in 0..80 {
-                let mid = 0.5 * (lo + hi);
-                if balls.force_n(mid) < f.max(1e-9) {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-            }
-            0.5 * (lo + hi)
-        };
-        let overlap = |f: f64| (f / line_stiffness).powf(0.9) + ball_deflection(f);
-        let force_n: Vec<f64> = (0..points)
-            .map(|k| {
-                let g = k as f64 * step_m;
-                if g == 0.0 {
-                    return 0.0;
-                }
-                let (mut lo, mut hi) = (0.0, 1.0);
-                while overlap(hi) < g {
-                    hi *= 2.0;
-                }
-                for _ in 0..80 {
-                    let mid = 0.5 * (lo + hi);
-                    if overlap(mid) < g {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                0.5 * (lo + hi)
-            })
-            .collect();
-        let ball_deflection_m: Vec<f64> = force_n.iter().map(|&f| ball_deflection(f)).collect();
-        let last = points - 1;
-        let ball_share: Vec<f64> = (0..points)
-            .map(|k| {
-                let (a, b) = (k.saturating_sub(1), (k + 1).min(last));
-                ((ball_deflection_m[b] - ball_deflection_m[a]) / ((b - a) as f64 * step_m))
-                    .clamp(0.0, 1.0)
-            })
-            .collect();
-        let damping_n_s_m = (0..points)
-            .map(|k| {
-                let (s_b, s_l) = (ball_share[k], 1.0 - ball_share[k]);
-                1.5 * line_damping_s_m * force_n[k] * s_l * s_l
-                    + balls.radial_damping_n_s_m(ball_deflection_m[k]) * s_b * s_b
-            })
-            .collect();
-        let rolling_damping_n_m_s = ball_deflection_m
-            .iter()
-            .map(|&d| balls.rolling_damping_n_m_s(d))
-            .collect();
-        Self {
-            step_m,
-            force_n,
-            ball_deflection_m,
-            ball_share,
-            damping_n_s_m,
-            rolling_damping_n_m_s,
-        }
-    }
-
-    /// Force, slope, ball deflection and damping at overlap `g_m` (linear between points, the
-    /// last interval's slopes beyond the table, zero without overlap).
-    pub fn at(&self, g_m: f64) -> SeriesPoint {
-        if g_m <= 0.0 {
-            return SeriesPoint::default();
-        }
-        let x = g_m / self.step_m;
-        let last = self.force_n.len() - 1;
-        let k = (x as usize).min(last - 1);
-        let f = g_m / self.step_m - k as f64;
-        let slope = (self.force_n[k + 1] - self.force_n[k]) / self.step_m;
-        let lerp = |v: &[f64]| v[k] + (v[k + 1] - v[k]) * f;
-        SeriesPoint {
-            force_n: self.force_n[k] + slope * f * self.step_m,
-            stiffness_n_m: slope,
-            ball_deflection_m: lerp(&self.ball_deflection_m),
-            ball_share: lerp(&self.ball_share),
-            damping_n_s_m: lerp(&self.damping_n_s_m),
-            rolling_damping_n_m_s: lerp(&self.rolling_damping_n_m_s),
+            axial_n: mix(a.axial_n, b.axial_n),
         }
     }
 }
@@ -406,6 +274,10 @@ pub struct BearingState {
     /// [0, 2π): the cage turns at its kinematic ratio of the inner race's speed, the outer race
     /// not spinning.
     pub cage_angle_rad: f64,
+    /// Inner-race centre.
+    pub inner_xy_m: [f64; 2],
+    /// Inner-race velocity.
+    pub inner_v_m_s: [f64; 2],
     /// Outer-race centre.
     pub outer_xy_m: [f64; 2],
     /// Outer-race velocity.
@@ -438,9 +310,9 @@ pub struct State {
     /// Steps since the thermal network's last update.
     pub thermal_steps: u32,
     /// Energy dissipated so far, as the high-fidelity drop counts it: the rotor contacts'
-    /// friction, contact damping (the series contact's, the ball set's rolling damping, the
-    /// housing contact's), the drag torques, the damper films; and the heat the thermal
-    /// networks have lost to ambient.
+    /// friction, contact damping (the line contacts', the ball sets', the housing contacts'),
+    /// the drag torques, the damper films; and the heat the thermal networks have lost to
+    /// ambient.
     pub dissipated_j: [f64; ENERGY_TERMS],
 }
 
@@ -457,12 +329,12 @@ pub struct BearingOutput {
     pub friction_force_n: f64,
     /// Largest normal force over the step's substeps.
     pub peak_contact_force_n: f64,
-    /// Slip velocity at the start of the last substep.
+    /// Slip velocity (eq. 41) at the end of the step.
     pub slip_m_s: f64,
     /// Damper film force F_s − C v on the outer race.
     pub sfd_force_n: [f64; 2],
     /// The inner race's centre from the outer race's at the end of the step (the ball set's
-    /// deflection; zero out of contact): each ball's load follows from its projection.
+    /// deflection): each ball's load follows from its projection.
     pub inner_offset_m: [f64; 2],
 }
 
@@ -499,10 +371,6 @@ struct Held {
     friction_coefficient: [f64; BEARINGS],
     inner_speed_rad_s: [f64; BEARINGS],
     drag_n_m: [f64; BEARINGS],
-    /// Tangential force of the rolling damping on the journal, along t, and its torque on the
-    /// inner race.
-    rolling_force_n: [f64; BEARINGS],
-    rolling_torque_n_m: [f64; BEARINGS],
     amb_force_n: [[f64; 2]; BEARINGS],
     drive_torque_n_m: f64,
 }
@@ -530,12 +398,15 @@ pub struct ReducedModel {
     inner_inertia_kg_m2: f64,
     cage_ratio: f64,
     drag: DragTorque,
-    series: SeriesContactSet,
+    balls: BallSetRows,
+    /// Line-contact constant K of eq. 36.
+    line_stiffness: f64,
+    inner_mass_kg: f64,
     damping_s_m: f64,
     friction: Stribeck,
     support: SupportKind,
     cage_stiffness_n_m: f64,
-    /// Outer race with the inner race and balls it carries.
+    /// Outer race with the balls it carries.
     outer_mass_kg: f64,
     film: Option<SfdTable>,
     fluid_inertia: bool,
@@ -559,6 +430,7 @@ pub struct ReducedModel {
     k: [Vec<f64>; 4],
     stage: Vec<f64>,
     w: Vec<f64>,
+    flows: [[Flows; BEARINGS]; 4],
 }
 
 /// One unbalance: its generalized force directions Tᵀe_x, Tᵀe_y, magnitude and phase.
@@ -682,7 +554,7 @@ impl ReducedModel {
         let b = &ab.bearing;
         let line_stiffness = line_contact_stiffness(b.width_m, b.young_modulus_pa, b.poisson_ratio);
         let top_speed_rad_s = top_inner_speed_rad_s(config, ab, &bearing);
-        let series = SeriesContactSet::new(&bearing, line_stiffness, top_speed_rad_s, 9);
+        let balls = BallSetRows::new(&bearing, top_speed_rad_s, 9);
         let film = match (options.support, &config.sfd) {
             (SupportKind::Sfd, Some(cfg)) => Some(SfdTable::from_config(cfg)?.0),
             (SupportKind::Sfd, None) => return Err(ReducedError::MissingSection("sfd")),
@@ -693,10 +565,20 @@ impl ReducedModel {
         let omega_max = highest_frequency_rad_s(&red.mass, &red.stiffness)?;
         let free_substeps =
             ((options.step_s * omega_max / FREE_STABILITY_PRODUCT).ceil() as u32).max(1);
-        let contact_substeps =
-            ((options.step_s / options.contact_substep_s).ceil() as u32).max(free_substeps);
+        // In contact, the inner race's mode on its two contacts, at the bearing's static load
+        // rating, sets it (or the configured longest substep, if shorter).
+        let inner_rad_s = inner_race_frequency_rad_s(
+            &balls,
+            line_stiffness,
+            ab.static_load_rating_n,
+            bearing.inner_race_mass_kg,
+        );
+        let contact_substeps = ((options.step_s / options.contact_substep_s).ceil() as u32)
+            .max((options.step_s * inner_rad_s / INNER_STABILITY_PRODUCT).ceil() as u32)
+            .max(free_substeps);
         let stations = [station(0), station(1)];
-        let state_len = 2 * n;
+        // Rotor coordinates and velocities, spin angle and speed, each inner race's x, y, ẋ, ẏ.
+        let state_len = 2 * n + 2 + 4 * BEARINGS;
         Ok(Self {
             n,
             gravity_accel: &minv * &red.gravity_force_n,
@@ -714,7 +596,9 @@ impl ReducedModel {
             inner_inertia_kg_m2: bearing.inner_race_inertia_kg_m2,
             cage_ratio: bearing.cage_ratio,
             drag: bearing.drag,
-            series,
+            balls,
+            line_stiffness,
+            inner_mass_kg: bearing.inner_race_mass_kg,
             damping_s_m: ab.contact_damping_s_m,
             friction: Stribeck {
                 static_friction: ab.static_friction,
@@ -725,7 +609,6 @@ impl ReducedModel {
             support: options.support,
             cage_stiffness_n_m: ab.support_stiffness_n_m,
             outer_mass_kg: bearing.outer_race_mass_kg
-                + bearing.inner_race_mass_kg
                 + bearing.ball_mass_kg * bearing.ball_count as f64,
             fluid_inertia: config.sfd.as_ref().is_some_and(|s| s.fluid_inertia),
             film,
@@ -752,10 +635,11 @@ impl ReducedModel {
                 .flat_map(|&node| [dof(node, Dof::X), dof(node, Dof::Y)])
                 .collect(),
             reduced_mass: red.mass.clone(),
-            y0: vec![0.0; state_len + 2],
-            k: std::array::from_fn(|_| vec![0.0; state_len + 2]),
-            stage: vec![0.0; state_len + 2],
+            y0: vec![0.0; state_len],
+            k: std::array::from_fn(|_| vec![0.0; state_len]),
+            stage: vec![0.0; state_len],
             w: vec![0.0; 3 * n],
+            flows: [[Flows::default(); BEARINGS]; 4],
         })
     }
 
@@ -960,10 +844,22 @@ impl ReducedModel {
             let fade = (state.spin_speed_rad_s / 1.0).clamp(-1.0, 1.0);
             held.drive_torque_n_m -= self.brake_torque_n_m * fade;
         }
-        // Substeps: fine where a journal is in contact or may reach it within the step.
+        // Substeps: fine where a journal is in contact or may reach it within the step, or an
+        // inner race rings on its ball set faster than the free substep resolves.
+        let free_h = dt / self.free_substeps as f64;
         let near = (0..BEARINGS).any(|b| {
             let (g, closing) = self.gap_and_closing(state, b);
+            let bs = &state.bearings[b];
+            let d = [
+                bs.inner_xy_m[0] - bs.outer_xy_m[0],
+                bs.inner_xy_m[1] - bs.outer_xy_m[1],
+            ];
+            let k_n_m = self
+                .balls
+                .at(d[0].hypot(d[1]), bs.inner_speed_rad_s)
+                .stiffness_n_m;
             g + 2.0 * closing.max(0.0) * dt > -1e-6
+                || k_n_m * free_h * free_h > 0.25 * self.inner_mass_kg
         });
         let substeps = if near {
             self.contact_substeps
@@ -971,19 +867,19 @@ impl ReducedModel {
             self.free_substeps
         };
         let h = dt / substeps as f64;
-        // Drag torques (eq. 28-31) at the step's start, held over it.
+        // Drag torques (eq. 28-31) at the step's start on the ball set's load, held over it.
         for b in 0..BEARINGS {
-            let st = &self.stations[b];
             let bs = &state.bearings[b];
-            let c = self.normal_force(
-                [state.rotor[st.ix], state.rotor[st.iy]],
-                [state.rotor[n + st.ix], state.rotor[n + st.iy]],
+            let balls = self.ball_set(
+                bs.inner_xy_m,
+                bs.inner_v_m_s,
                 bs.outer_xy_m,
                 bs.outer_v_m_s,
                 bs.inner_speed_rad_s,
-                0.0,
             );
-            held.drag_n_m[b] = self.drag.total_n_m(bs.inner_speed_rad_s, c.normal_n, 0.0);
+            held.drag_n_m[b] =
+                self.drag
+                    .total_n_m(bs.inner_speed_rad_s, balls.load_n, balls.axial_n);
         }
         out.bearings = [BearingOutput::default(); BEARINGS];
         for _ in 0..substeps {
@@ -1085,6 +981,14 @@ impl ReducedModel {
                 return bad("temperature or heat", Body::AuxiliaryBearing(i));
             }
             if !(b
+                .inner_xy_m
+                .iter()
+                .chain(&b.inner_v_m_s)
+                .all(|v| v.is_finite()))
+            {
+                return bad("inner-race position or velocity", Body::AuxiliaryBearing(i));
+            }
+            if !(b
                 .outer_xy_m
                 .iter()
                 .chain(&b.outer_v_m_s)
@@ -1102,17 +1006,17 @@ impl ReducedModel {
         Ok(())
     }
 
-    /// Overlap g = |journal − outer race| − c and its closing rate.
+    /// Overlap g = |journal − inner race| − c at bearing `b` and its closing rate.
     fn gap_and_closing(&self, state: &State, b: usize) -> (f64, f64) {
         let st = &self.stations[b];
-        let o = &state.bearings[b];
+        let i = &state.bearings[b];
         let d = [
-            state.rotor[st.ix] - o.outer_xy_m[0],
-            state.rotor[st.iy] - o.outer_xy_m[1],
+            state.rotor[st.ix] - i.inner_xy_m[0],
+            state.rotor[st.iy] - i.inner_xy_m[1],
         ];
         let v = [
-            state.rotor[self.n + st.ix] - o.outer_v_m_s[0],
-            state.rotor[self.n + st.iy] - o.outer_v_m_s[1],
+            state.rotor[self.n + st.ix] - i.inner_v_m_s[0],
+            state.rotor[self.n + st.iy] - i.inner_v_m_s[1],
         ];
         let r = d[0].hypot(d[1]);
         let rate = if r > 0.0 {
@@ -1123,115 +1027,149 @@ impl ReducedModel {
         (r - self.clearance_m, rate)
     }
 
-    /// Contact geometry and normal force at a journal position and velocity against a held
-    /// outer race, with the inner race carrying friction `friction_ratio` × the normal force.
-    #[allow(clippy::too_many_arguments)]
-    fn normal_force(
+    /// The rotor–inner-race line contact (eq. 36) at a journal and inner-race position and
+    /// velocity, with its Hunt–Crossley damping.
+    fn line_contact(&self, j: [f64; 2], vj: [f64; 2], i: [f64; 2], vi: [f64; 2]) -> LineContact {
+        let d = [j[0] - i[0], j[1] - i[1]];
+        let r = d[0].hypot(d[1]);
+        let penetration_m = r - self.clearance_m;
+        if penetration_m <= 0.0 || r == 0.0 {
+            return LineContact::default();
+        }
+        let nrm = [d[0] / r, d[1] / r];
+        let v = [vj[0] - vi[0], vj[1] - vi[1]];
+        let rate_m_s = nrm[0] * v[0] + nrm[1] * v[1];
+        let elastic_n = self.line_stiffness * penetration_m.powf(LINE_EXPONENT);
+        LineContact {
+            normal_n: hertz_force_n(
+                self.line_stiffness,
+                LINE_EXPONENT,
+                penetration_m,
+                rate_m_s,
+                self.damping_s_m,
+            ),
+            elastic_n,
+            nrm,
+            rate_m_s,
+            tangential_m_s: -nrm[1] * v[0] + nrm[0] * v[1],
+        }
+    }
+
+    /// The ball set between an inner race and its outer race: the radial load along the races'
+    /// offset with its radial damping, and the rolling damping D = ½ H (c_r ω_i − φ̇)² of the
+    /// load direction turning at φ̇ against the cage at c_r ω_i, which pushes the inner race
+    /// along t by H (c_r ω_i − φ̇)/δ and brakes its spin by H (c_r ω_i − φ̇) c_r.
+    fn ball_set(
         &self,
-        j: [f64; 2],
-        vj: [f64; 2],
+        i: [f64; 2],
+        vi: [f64; 2],
         o: [f64; 2],
         vo: [f64; 2],
         inner_speed_rad_s: f64,
-        friction_ratio: f64,
-    ) -> Contact {
-        normal_force(
-            &self.series,
-            self.clearance_m,
-            j,
-            vj,
-            o,
-            vo,
-            inner_speed_rad_s,
-            friction_ratio,
-        )
+    ) -> BallSetForce {
+        let d = [i[0] - o[0], i[1] - o[1]];
+        let r = d[0].hypot(d[1]);
+        if r == 0.0 {
+            return BallSetForce {
+                axial_n: self.balls.at(0.0, inner_speed_rad_s).axial_n,
+                ..BallSetForce::default()
+            };
+        }
+        let p = self.balls.at(r, inner_speed_rad_s);
+        let nrm = [d[0] / r, d[1] / r];
+        let t = [-nrm[1], nrm[0]];
+        let v = [vi[0] - vo[0], vi[1] - vo[1]];
+        let rate = nrm[0] * v[0] + nrm[1] * v[1];
+        let whirl_rad_s = (t[0] * v[0] + t[1] * v[1]) / r;
+        let radial_n = if p.force_n > 0.0 {
+            (p.force_n + p.radial_damping_n_s_m * rate).max(0.0)
+        } else {
+            0.0
+        };
+        let relative_rad_s = self.cage_ratio * inner_speed_rad_s - whirl_rad_s;
+        let push_n = p.rolling_damping_n_m_s * relative_rad_s / r;
+        BallSetForce {
+            on_inner_n: [
+                -radial_n * nrm[0] + push_n * t[0],
+                -radial_n * nrm[1] + push_n * t[1],
+            ],
+            load_n: p.force_n,
+            axial_n: p.axial_n,
+            radial_n,
+            stiffness_n_m: p.stiffness_n_m,
+            deflection_m: r,
+            nrm,
+            inner_torque_n_m: -p.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio,
+            damping_power_w: (radial_n - p.force_n) * rate,
+            rolling_power_w: p.rolling_damping_n_m_s * relative_rad_s * relative_rad_s,
+        }
     }
 
     fn substep(&mut self, state: &mut State, held: &mut Held, h: f64, out: &mut Outputs) {
         let n = self.n;
+        let base = 2 * n + 2;
         for b in 0..BEARINGS {
             held.outer_xy_m[b] = state.bearings[b].outer_xy_m;
             held.outer_v_m_s[b] = state.bearings[b].outer_v_m_s;
         }
-        // Friction of the substep, implicit in the slip (see the module documentation).
-        let mut friction_n = [0.0; BEARINGS];
-        let mut slip_m_s = [0.0; BEARINGS];
-        let mut drag_n_m = [0.0; BEARINGS];
-        let mut rolling_power_w = [0.0; BEARINGS];
+        // Friction coefficient of the substep, implicit in the slip (see the module
+        // documentation); the Stribeck law's at the slip where the contact is still open.
         for b in 0..BEARINGS {
             let st = &self.stations[b];
+            let bs = &state.bearings[b];
             let j = [state.rotor[st.ix], state.rotor[st.iy]];
             let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-            let omega_i = state.bearings[b].inner_speed_rad_s;
+            let omega_i = bs.inner_speed_rad_s;
             held.inner_speed_rad_s[b] = omega_i;
-            drag_n_m[b] = held.drag_n_m[b];
-            held.friction_coefficient[b] = 0.0;
-            held.rolling_force_n[b] = 0.0;
-            held.rolling_torque_n_m[b] = 0.0;
-            // The normal's tilt depends on the friction the inner race carries: a first pass
-            // without it gives the friction ratio, the second the friction of the tilted contact
-            // (the normal force is the same in both).
-            let mut friction_ratio = 0.0;
-            for _ in 0..2 {
-                let c = self.normal_force(
-                    j,
-                    vj,
-                    held.outer_xy_m[b],
-                    held.outer_v_m_s[b],
-                    omega_i,
-                    friction_ratio,
-                );
-                if c.normal_n <= 0.0 {
-                    break;
-                }
-                let t = [-c.nrm[1], c.nrm[0]];
-                // Rolling damping of the ball set: the load direction turns at φ̇, the cage at
-                // c_r ω_i; D = ½ H (c_r ω_i − φ̇)² pushes the journal along t by H ω_rel/A and
-                // brakes the inner race by H ω_rel c_r.
-                let relative_rad_s = self.cage_ratio * omega_i - c.whirl_rad_s;
-                held.rolling_force_n[b] = c.rolling_damping_n_m_s * relative_rad_s / c.radius_m;
-                held.rolling_torque_n_m[b] =
-                    -c.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio;
-                rolling_power_w[b] = c.rolling_damping_n_m_s * relative_rad_s * relative_rad_s;
-                // Slip (eq. 41): the journal's tangential speed over the inner race's centre,
-                // which turns with the normal at the inner race's distance, then the surfaces.
-                let slip = c.inner_distance_m * c.whirl_rad_s
-                    + state.spin_speed_rad_s * self.journal_radius_m
-                    - omega_i * self.bore_radius_m;
-                let mb = &st.minv_block;
-                let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
-                    + t[1] * (mb[1][0] * t[0] + mb[1][1] * t[1]);
-                let inv_slip_mass = inv_lateral
-                    + self.journal_radius_m.powi(2) / self.polar_inertia_kg_m2
-                    + self.bore_radius_m.powi(2) / self.inner_inertia_kg_m2;
-                let free_accel = self.journal_radius_m * held.drive_torque_n_m
-                    / self.polar_inertia_kg_m2
-                    - self.bore_radius_m * (drag_n_m[b] + held.rolling_torque_n_m[b])
-                        / self.inner_inertia_kg_m2;
-                let f = implicit_friction_n(
-                    &self.friction,
-                    c.normal_n,
-                    slip + h * free_accel,
-                    h * inv_slip_mass,
-                );
-                friction_ratio = f / c.normal_n;
-                held.friction_coefficient[b] = friction_ratio;
-                friction_n[b] = f;
-                slip_m_s[b] = slip;
+            let c = self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s);
+            let slip = c.tangential_m_s + state.spin_speed_rad_s * self.journal_radius_m
+                - omega_i * self.bore_radius_m;
+            if c.normal_n <= 0.0 {
+                held.friction_coefficient[b] = self.friction.coefficient(slip);
+                continue;
             }
+            let balls = self.ball_set(
+                bs.inner_xy_m,
+                bs.inner_v_m_s,
+                bs.outer_xy_m,
+                bs.outer_v_m_s,
+                omega_i,
+            );
+            let t = [-c.nrm[1], c.nrm[0]];
+            let mb = &st.minv_block;
+            let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
+                + t[1] * (mb[1][0] * t[0] + mb[1][1] * t[1]);
+            let inv_slip_mass = inv_lateral
+                + 1.0 / self.inner_mass_kg
+                + self.journal_radius_m.powi(2) / self.polar_inertia_kg_m2
+                + self.bore_radius_m.powi(2) / self.inner_inertia_kg_m2;
+            let free_accel = self.journal_radius_m * held.drive_torque_n_m
+                / self.polar_inertia_kg_m2
+                - self.bore_radius_m * (held.drag_n_m[b] + balls.inner_torque_n_m)
+                    / self.inner_inertia_kg_m2;
+            let f = implicit_friction_n(
+                &self.friction,
+                c.normal_n,
+                slip + h * free_accel,
+                h * inv_slip_mass,
+            );
+            held.friction_coefficient[b] = f / c.normal_n;
         }
-        // The rotor by RK4 against the held outer races, friction coefficients and bearing
-        // forces.
-        let len = 2 * n + 2;
+        // Rotor and inner races by RK4 against the held outer races and coefficients.
         self.y0[..2 * n].copy_from_slice(&state.rotor);
         self.y0[2 * n] = state.spin_angle_rad;
         self.y0[2 * n + 1] = state.spin_speed_rad_s;
+        for (b, bs) in state.bearings.iter().enumerate() {
+            let s = base + 4 * b;
+            self.y0[s..s + 2].copy_from_slice(&bs.inner_xy_m);
+            self.y0[s + 2..s + 4].copy_from_slice(&bs.inner_v_m_s);
+        }
         let weights = [0.5, 0.5, 1.0];
         let stage_time = [0.0, 0.5 * h, 0.5 * h, h];
         self.stage.copy_from_slice(&self.y0);
         for s in 0..4 {
             let mut k = std::mem::take(&mut self.k[s]);
-            self.rotor_derivative(held, stage_time[s], &mut k);
+            self.flows[s] = self.rotor_derivative(held, stage_time[s], &mut k);
             if s < 3 {
                 for ((stage, y0), ki) in self.stage.iter_mut().zip(&self.y0).zip(&k) {
                     *stage = y0 + weights[s] * h * ki;
@@ -1240,88 +1178,117 @@ impl ReducedModel {
             self.k[s] = k;
         }
         let [k1, k2, k3, k4] = &self.k;
-        for i in 0..len {
-            self.y0[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        for (i, y) in self.y0.iter_mut().enumerate() {
+            *y += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
         state.rotor.copy_from_slice(&self.y0[..2 * n]);
         state.spin_angle_rad = self.y0[2 * n];
         state.spin_speed_rad_s = self.y0[2 * n + 1];
-        // Inner-race spins, heat, and the outer races (linearly implicit) against the new
-        // journal positions.
-        for (b, bs) in state.bearings.iter_mut().enumerate() {
+        // The substep's mean flows, by the RK4 weights: the inner races' spins and heat.
+        let mean = |b: usize, f: fn(&Flows) -> f64| {
+            let fl = &self.flows;
+            (f(&fl[0][b]) + 2.0 * f(&fl[1][b]) + 2.0 * f(&fl[2][b]) + f(&fl[3][b])) / 6.0
+        };
+        for b in 0..BEARINGS {
+            let friction_n = mean(b, |f| f.friction_n);
+            let friction_power_w = mean(b, |f| f.friction_power_w);
+            let torque_n_m = self.bore_radius_m * friction_n
+                + held.drag_n_m[b]
+                + mean(b, |f| f.rolling_torque_n_m);
+            let damping_power_w = mean(b, |f| f.damping_power_w);
+            let rolling_power_w = mean(b, |f| f.rolling_power_w);
+            let s = base + 4 * b;
+            let bs = &mut state.bearings[b];
+            bs.inner_xy_m.copy_from_slice(&self.y0[s..s + 2]);
+            bs.inner_v_m_s.copy_from_slice(&self.y0[s + 2..s + 4]);
             let previous_rad_s = bs.inner_speed_rad_s;
-            bs.inner_speed_rad_s += h
-                * (self.bore_radius_m * friction_n[b] + drag_n_m[b] + held.rolling_torque_n_m[b])
-                / self.inner_inertia_kg_m2;
+            bs.inner_speed_rad_s += h * torque_n_m / self.inner_inertia_kg_m2;
             let turned_rad = 0.5 * h * (previous_rad_s + bs.inner_speed_rad_s);
             bs.inner_angle_rad = (bs.inner_angle_rad + turned_rad).rem_euclid(TAU);
             bs.cage_angle_rad = (bs.cage_angle_rad + self.cage_ratio * turned_rad).rem_euclid(TAU);
-            let drag_w = -drag_n_m[b] * bs.inner_speed_rad_s;
-            bs.heat_j[0] += (drag_w + rolling_power_w[b]) * h;
-            bs.heat_j[1] += (friction_n[b] * slip_m_s[b]).abs() * h;
-            state.dissipated_j[0] += (friction_n[b] * slip_m_s[b]).abs() * h;
-            state.dissipated_j[1] += rolling_power_w[b] * h;
+            let drag_w = -held.drag_n_m[b] * 0.5 * (previous_rad_s + bs.inner_speed_rad_s);
+            bs.heat_j[0] += (drag_w + rolling_power_w) * h;
+            bs.heat_j[1] += friction_power_w * h;
+            state.dissipated_j[0] += friction_power_w * h;
+            state.dissipated_j[1] += damping_power_w * h;
             state.dissipated_j[2] += drag_w * h;
         }
-        for (b, slip) in slip_m_s.iter().enumerate() {
-            let sfd = self.advance_outer(state, held, b, h);
-            let o = &mut out.bearings[b];
+        // The outer races (linearly implicit) against the new inner races.
+        for b in 0..BEARINGS {
+            let sfd = self.advance_outer(state, b, h);
             let st = &self.stations[b];
+            let bs = &state.bearings[b];
             let j = [state.rotor[st.ix], state.rotor[st.iy]];
             let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-            let c = self.normal_force(
-                j,
-                vj,
-                state.bearings[b].outer_xy_m,
-                state.bearings[b].outer_v_m_s,
-                state.bearings[b].inner_speed_rad_s,
-                held.friction_coefficient[b],
-            );
-            state.dissipated_j[1] += c.damping_power_w * h;
+            let c = self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s);
+            let o = &mut out.bearings[b];
             o.contact_force_n = c.normal_n;
             o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
             o.friction_force_n = held.friction_coefficient[b] * c.normal_n;
-            o.slip_m_s = *slip;
+            o.slip_m_s = c.tangential_m_s + state.spin_speed_rad_s * self.journal_radius_m
+                - bs.inner_speed_rad_s * self.bore_radius_m;
             o.sfd_force_n = sfd;
-            o.inner_offset_m = c.inner_offset_m;
+            o.inner_offset_m = [
+                bs.inner_xy_m[0] - bs.outer_xy_m[0],
+                bs.inner_xy_m[1] - bs.outer_xy_m[1],
+            ];
         }
     }
 
-    /// d/dt of [p, ṗ, θ, Ω] at `self.stage`, `tau_s` into the substep (the outer races moving on
-    /// at their velocity from its start).
-    fn rotor_derivative(&mut self, held: &Held, tau_s: f64, dy: &mut [f64]) {
+    /// d/dt of [p, ṗ, θ, Ω, then each inner race's x, y, ẋ, ẏ] at `self.stage`, `tau_s` into
+    /// the substep (the outer races moving on at their velocity from its start); the flows of
+    /// each bearing at that stage.
+    fn rotor_derivative(&mut self, held: &Held, tau_s: f64, dy: &mut [f64]) -> [Flows; BEARINGS] {
         let n = self.n;
+        let base = 2 * n + 2;
+        let omega = self.stage[2 * n + 1];
+        let mut torque = held.drive_torque_n_m;
+        let mut flows = [Flows::default(); BEARINGS];
+        let mut on_journal = [[0.0; 2]; BEARINGS];
+        for (b, journal_n) in on_journal.iter_mut().enumerate() {
+            let y = &self.stage;
+            let st = &self.stations[b];
+            let s = base + 4 * b;
+            let (i, vi) = ([y[s], y[s + 1]], [y[s + 2], y[s + 3]]);
+            let (o, vo) = (held.outer_xy_m[b], held.outer_v_m_s[b]);
+            let omega_i = held.inner_speed_rad_s[b];
+            let c = self.line_contact([y[st.ix], y[st.iy]], [y[n + st.ix], y[n + st.iy]], i, vi);
+            let friction = held.friction_coefficient[b] * c.normal_n;
+            let t = [-c.nrm[1], c.nrm[0]];
+            *journal_n = [
+                -c.normal_n * c.nrm[0] - friction * t[0],
+                -c.normal_n * c.nrm[1] - friction * t[1],
+            ];
+            torque -= self.journal_radius_m * friction;
+            let moved = [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]];
+            let balls = self.ball_set(i, vi, moved, vo, omega_i);
+            dy[s] = vi[0];
+            dy[s + 1] = vi[1];
+            dy[s + 2] = (balls.on_inner_n[0] - journal_n[0]) / self.inner_mass_kg;
+            dy[s + 3] =
+                (balls.on_inner_n[1] - journal_n[1]) / self.inner_mass_kg - self.gravity_m_s2;
+            let slip =
+                c.tangential_m_s + omega * self.journal_radius_m - omega_i * self.bore_radius_m;
+            flows[b] = Flows {
+                friction_n: friction,
+                friction_power_w: friction * slip,
+                rolling_torque_n_m: balls.inner_torque_n_m,
+                damping_power_w: (c.normal_n - c.elastic_n) * c.rate_m_s
+                    + balls.damping_power_w
+                    + balls.rolling_power_w,
+                rolling_power_w: balls.rolling_power_w,
+            };
+        }
         let y = &self.stage;
-        let omega = y[2 * n + 1];
         let w = &mut self.w;
         w[..n].copy_from_slice(&y[..n]);
         for i in 0..n {
             w[n + i] = omega * y[n + i];
         }
         w[2 * n..].fill(0.0);
-        let mut torque = held.drive_torque_n_m;
-        for b in 0..BEARINGS {
-            let st = &self.stations[b];
-            let (o, vo) = (held.outer_xy_m[b], held.outer_v_m_s[b]);
-            let c = normal_force(
-                &self.series,
-                self.clearance_m,
-                [y[st.ix], y[st.iy]],
-                [y[n + st.ix], y[n + st.iy]],
-                [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]],
-                vo,
-                held.inner_speed_rad_s[b],
-                held.friction_coefficient[b],
-            );
-            if c.normal_n <= 0.0 {
-                continue;
-            }
-            let friction = held.friction_coefficient[b] * c.normal_n;
-            // Along t = (−n_y, n_x): −friction + the rolling damping's push.
-            let tangential = held.rolling_force_n[b] - friction;
-            w[2 * n + st.ix] += -c.normal_n * c.nrm[0] - tangential * c.nrm[1];
-            w[2 * n + st.iy] += -c.normal_n * c.nrm[1] + tangential * c.nrm[0];
-            torque -= self.journal_radius_m * friction;
+        for (st, f) in self.stations.iter().zip(on_journal) {
+            w[2 * n + st.ix] += f[0];
+            w[2 * n + st.iy] += f[1];
         }
         for a in 0..BEARINGS {
             for axis in 0..2 {
@@ -1351,43 +1318,35 @@ impl ReducedModel {
         }
         dy[2 * n] = omega;
         dy[2 * n + 1] = spin_accel;
+        flows
     }
 
-    /// One linearly implicit step of an outer race, with K the cage, contact and housing
+    /// One linearly implicit step of an outer race, with K the cage, ball-set and housing
     /// stiffnesses. Returns the film force.
-    fn advance_outer(&self, state: &mut State, held: &Held, b: usize, h: f64) -> [f64; 2] {
+    fn advance_outer(&self, state: &mut State, b: usize, h: f64) -> [f64; 2] {
         if self.support == SupportKind::Fixed {
             return [0.0; 2];
         }
-        let n = self.n;
-        let st = &self.stations[b];
         let bs = state.bearings[b];
         let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
-        let j = [state.rotor[st.ix], state.rotor[st.iy]];
-        let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-        let c = self.normal_force(
-            j,
-            vj,
-            x,
-            v,
-            bs.inner_speed_rad_s,
-            held.friction_coefficient[b],
-        );
+        let balls = self.ball_set(bs.inner_xy_m, bs.inner_v_m_s, x, v, bs.inner_speed_rad_s);
         let m = self.outer_mass_kg;
         let mut mass = [[m, 0.0], [0.0, m]];
         let mut damping = [[0.0; 2]; 2];
         let k_cage = self.cage_stiffness_n_m;
         let mut stiff = [[k_cage, 0.0], [0.0, k_cage]];
-        // The journal pushes the outer race along the normal, and drags it by friction.
-        let friction = held.friction_coefficient[b] * c.normal_n;
-        let t = [-c.nrm[1], c.nrm[0]];
-        let tangential = friction - held.rolling_force_n[b];
+        // The balls push the outer race as they push the inner race, the other way.
         let mut force = [
-            c.normal_n * c.nrm[0] + tangential * t[0] - k_cage * x[0],
-            c.normal_n * c.nrm[1] + tangential * t[1] - k_cage * x[1] - m * self.gravity_m_s2,
+            -balls.on_inner_n[0] - k_cage * x[0],
+            -balls.on_inner_n[1] - k_cage * x[1] - m * self.gravity_m_s2,
         ];
-        if c.normal_n > 0.0 {
-            add_radial_stiffness(&mut stiff, c.nrm, c.slope_n_m, c.normal_n / c.radius_m);
+        if balls.radial_n > 0.0 {
+            add_radial_stiffness(
+                &mut stiff,
+                balls.nrm,
+                balls.stiffness_n_m,
+                balls.radial_n / balls.deflection_m,
+            );
         }
         let mut film_force = [0.0; 2];
         let mut housing_damping_w = 0.0;
@@ -1460,8 +1419,8 @@ impl ReducedModel {
     }
 
     /// The state's energy by kind, as [`crate::sim::drop::DropSystem::energy`] counts the
-    /// high-fidelity drop's, for energy balances: the outer races carry the inner races and
-    /// balls; the contacts' potentials (a few joules at most) are left out. Allocates.
+    /// high-fidelity drop's, for energy balances: the outer races carry the balls; the
+    /// contacts' potentials (a few joules at most) are left out. Allocates.
     pub fn energy(&self, state: &State) -> EnergyTerms {
         let n = self.n;
         let p = DVector::from_column_slice(&state.rotor[..n]);
@@ -1473,8 +1432,11 @@ impl ReducedModel {
         for bs in &state.bearings {
             inner_spin_j += 0.5 * self.inner_inertia_kg_m2 * bs.inner_speed_rad_s.powi(2);
             let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
-            lateral_kinetic_j += 0.5 * self.outer_mass_kg * (v[0] * v[0] + v[1] * v[1]);
-            potential_j += self.outer_mass_kg * self.gravity_m_s2 * x[1];
+            let vi = bs.inner_v_m_s;
+            lateral_kinetic_j += 0.5 * self.outer_mass_kg * (v[0] * v[0] + v[1] * v[1])
+                + 0.5 * self.inner_mass_kg * (vi[0] * vi[0] + vi[1] * vi[1]);
+            potential_j += (self.outer_mass_kg * x[1] + self.inner_mass_kg * bs.inner_xy_m[1])
+                * self.gravity_m_s2;
             if self.support != SupportKind::Fixed {
                 potential_j += 0.5 * self.cage_stiffness_n_m * (x[0] * x[0] + x[1] * x[1]);
             }
@@ -1513,10 +1475,7 @@ impl ReducedModel {
             let bearing = &state.bearings[b];
             s.outer_xy_m = bearing.outer_xy_m;
             s.outer_v_m_s = bearing.outer_v_m_s;
-            s.inner_xy_m = [
-                bearing.outer_xy_m[0] + o.inner_offset_m[0],
-                bearing.outer_xy_m[1] + o.inner_offset_m[1],
-            ];
+            s.inner_xy_m = bearing.inner_xy_m;
             s.inner_speed_rad_s = bearing.inner_speed_rad_s;
             s.inner_angle_rad = bearing.inner_angle_rad;
             s.cage_angle_rad = bearing.cage_angle_rad;
@@ -1531,88 +1490,50 @@ impl ReducedModel {
     }
 }
 
-/// The series contact between a journal and its outer race: the line contact (eq. 36) in series
-/// with the ball set, the inner race carrying the friction `friction_ratio` τ × F_N along t.
-///
-/// The massless inner race balances the journal's force F_N (n + τ t) (eq. 33-34) with the ball
-/// set's (eq. 25 without its inertia term), so it sits off the outer race by δ_b along that
-/// resultant: d = j − o = A n + B t with B = δ_b τ/√(1+τ²), A = √(r² − B²). The normal n (from
-/// the inner race's centre to the journal's) is d̂ turned against t by atan(B/A), which gives the
-/// normal force a tangential component B/r · F_N against the friction on the journal. The force
-/// is the table's at the radial overlap g = r − c, with the stack's contact damping on ṙ (the tilt
-/// changes the overlap along n by −B²/2r, and the resultant's magnitude √(1+τ²) F_N deflects a
-/// Hertzian set by (1+τ²)^(1/3) more with the normal share 1/√(1+τ²): each changes the force by
-/// 1-2% at τ = μ_d, in opposite senses, and both are left out). The normal turns at
-/// φ̇ = (t·ḋ − Ḃ)/A with Ḃ = τ/√(1+τ²) (dδ_b/dg) ṙ, and the journal's tangential speed over the
-/// inner race's centre (eq. 41) is (A − δ_b/√(1+τ²)) φ̇, the line contact's arm c + δ_line.
-#[allow(clippy::too_many_arguments)]
-fn normal_force(
-    series: &SeriesContactSet,
-    clearance_m: f64,
-    j: [f64; 2],
-    vj: [f64; 2],
-    o: [f64; 2],
-    vo: [f64; 2],
-    inner_speed_rad_s: f64,
-    friction_ratio: f64,
-) -> Contact {
-    let d = [j[0] - o[0], j[1] - o[1]];
-    let r2 = d[0] * d[0] + d[1] * d[1];
-    if r2 <= clearance_m * clearance_m {
-        return Contact::default();
-    }
-    let r = r2.sqrt();
-    let g = r - clearance_m;
-    let radial = [d[0] / r, d[1] / r];
-    let across = [-radial[1], radial[0]];
-    let v = [vj[0] - vo[0], vj[1] - vo[1]];
-    let rate = radial[0] * v[0] + radial[1] * v[1];
-    let p = series.at(g, inner_speed_rad_s);
-    let resultant = (1.0 + friction_ratio * friction_ratio).sqrt();
-    let offset_m = p.ball_deflection_m * friction_ratio / resultant;
-    let along_m = (r2 - offset_m * offset_m).max(0.0).sqrt();
-    let (cos, sin) = (along_m / r, offset_m / r);
-    let nrm = [
-        cos * radial[0] - sin * across[0],
-        cos * radial[1] - sin * across[1],
-    ];
-    let offset_rate_m_s = friction_ratio / resultant * p.ball_share * rate;
-    let tangential_m_s = -nrm[1] * v[0] + nrm[0] * v[1];
-    let normal_n = (p.force_n + p.damping_n_s_m * rate).max(0.0);
-    Contact {
-        normal_n,
-        damping_power_w: (normal_n - p.force_n) * rate,
-        slope_n_m: p.stiffness_n_m,
-        radius_m: along_m,
-        inner_distance_m: along_m - p.ball_deflection_m / resultant,
-        whirl_rad_s: (tangential_m_s - offset_rate_m_s) / along_m,
-        rolling_damping_n_m_s: p.rolling_damping_n_m_s,
-        nrm,
-        inner_offset_m: [
-            p.ball_deflection_m / resultant * nrm[0] - offset_m * nrm[1],
-            p.ball_deflection_m / resultant * nrm[1] + offset_m * nrm[0],
-        ],
-    }
+/// The rotor–inner-race line contact at a substep.
+#[derive(Debug, Clone, Copy, Default)]
+struct LineContact {
+    normal_n: f64,
+    /// The normal force's elastic part.
+    elastic_n: f64,
+    /// From the inner race's centre to the journal's.
+    nrm: [f64; 2],
+    /// Overlap rate along the normal.
+    rate_m_s: f64,
+    /// The journal's speed over the inner race's centre along t = (−n_y, n_x) (eq. 41).
+    tangential_m_s: f64,
 }
 
-/// Normal contact at a substep.
+/// The ball set's action at a substep.
 #[derive(Debug, Clone, Copy, Default)]
-struct Contact {
-    normal_n: f64,
-    /// Power of the contact damping (the normal force's part beyond the elastic, times ṙ).
-    damping_power_w: f64,
-    slope_n_m: f64,
-    /// The journal's distance from the outer race along the normal, A.
-    radius_m: f64,
-    /// The journal's distance from the inner race's centre, c + δ_line.
-    inner_distance_m: f64,
-    /// Turning rate φ̇ of the normal (the load direction) relative to the outer race.
-    whirl_rad_s: f64,
-    rolling_damping_n_m_s: f64,
+struct BallSetForce {
+    /// On the inner race (the outer race takes the opposite).
+    on_inner_n: [f64; 2],
+    /// Elastic radial and axial load (what the drag torque's load term sees).
+    load_n: f64,
+    axial_n: f64,
+    /// Radial force with its damping.
+    radial_n: f64,
+    stiffness_n_m: f64,
+    /// The races' offset and its direction, outer to inner.
+    deflection_m: f64,
     nrm: [f64; 2],
-    /// The inner race's centre from the outer race's: the ball set's deflection δ_b along the
-    /// resultant (n + τ t)/√(1+τ²).
-    inner_offset_m: [f64; 2],
+    /// The rolling damping's torque on the inner race's spin.
+    inner_torque_n_m: f64,
+    /// Power of the radial damping and of the rolling damping.
+    damping_power_w: f64,
+    rolling_power_w: f64,
+}
+
+/// One bearing's flows at an RK4 stage, averaged over the substep by the RK4 weights.
+#[derive(Debug, Clone, Copy, Default)]
+struct Flows {
+    friction_n: f64,
+    friction_power_w: f64,
+    rolling_torque_n_m: f64,
+    /// Contact damping: line contact, ball set radial and rolling.
+    damping_power_w: f64,
+    rolling_power_w: f64,
 }
 
 /// Adds the stiffness of a central force f(r) along n: k_r n nᵀ + (f/r)(I − n nᵀ).
@@ -1668,6 +1589,32 @@ fn stribeck_with_slope(law: &Stribeck, v: f64) -> (f64, f64) {
         k * atan * shape,
         k * (e / (1.0 + e * e * v * v) * shape + atan * shape_slope),
     )
+}
+
+/// The inner race's mode on the line contact and the ball set, both carrying
+/// `load_n` (static ball set): √((k_line + k_balls)/m).
+fn inner_race_frequency_rad_s(
+    balls: &BallSetRows,
+    line_stiffness: f64,
+    load_n: f64,
+    mass_kg: f64,
+) -> f64 {
+    // Line contact: F = K δ^(10/9), so dF/dδ = (10/9) F/δ.
+    let line_m = (load_n / line_stiffness).powf(1.0 / LINE_EXPONENT);
+    let k_line = LINE_EXPONENT * load_n / line_m;
+    let (mut lo, mut hi) = (0.0, 1e-6);
+    while balls.at(hi, 0.0).force_n < load_n && hi < 1.0 {
+        hi *= 2.0;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if balls.at(mid, 0.0).force_n < load_n {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    ((k_line + balls.at(hi, 0.0).stiffness_n_m) / mass_kg).sqrt()
 }
 
 /// Largest natural frequency of (M, K), through the Cholesky factor of M.
