@@ -1,6 +1,8 @@
 //! Timing faults (issue 10): the `slow_step` test hook makes every 50th step of a 1 kHz real-time
-//! run sleep 5 ms (five periods), with the reference controller on the in-process bus, under
-//! each overrun policy. The tests assert counts, never wall-clock speed (timing on a shared
+//! run sleep 5 ms (five periods), under each overrun policy; the abort policy's run has the
+//! reference controller on the in-process bus, to see the fault (the others run without it: on
+//! a shared machine whose host stalls the CPU for milliseconds, its 20 ms feedback watchdog
+//! shuts the run down for a fault now and then, which is not what they test). The tests assert counts, never wall-clock speed (timing on a shared
 //! machine is noisy: every bound is an "at least", except the abort policy's exact count).
 //!
 //! `cargo test --release --test faults_timing -- --nocapture` prints the counts.
@@ -22,8 +24,9 @@ const SLOW_STEPS: u64 = STEPS / EVERY_STEPS;
 /// One real-time run at a time: parallel runs would overrun on each other's account.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// A real-time run at 1 kHz with the slow-step hook and `overrun` as `[rt.overrun]`.
-fn emulate(overrun: &str) -> common::EmulateRun {
+/// A real-time run at 1 kHz with the slow-step hook and `overrun` as `[rt.overrun]`, with the
+/// in-process reference controller or without.
+fn emulate(overrun: &str, controller: bool) -> common::EmulateRun {
     let _one = SERIAL
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -37,6 +40,8 @@ fn emulate(overrun: &str) -> common::EmulateRun {
             &RATE_HZ.to_string(),
             "--duration-s",
             &DURATION_S.to_string(),
+            "--controller",
+            if controller { "reference" } else { "none" },
         ],
     )
 }
@@ -68,7 +73,7 @@ fn assert_log_complete(log: &Path, steps: u64, sim_time_s: f64) -> Value {
 /// each slow step overruns, and the overruns are counted and reported.
 #[test]
 fn catch_up_takes_every_step_and_counts_the_overruns() {
-    let run = emulate("kind = \"catch_up\"");
+    let run = emulate("kind = \"catch_up\"", false);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let t = &run.report["timing"];
     let overruns = count(&t["overruns"]);
@@ -91,7 +96,7 @@ fn catch_up_takes_every_step_and_counts_the_overruns() {
 /// the run's steps are fewer than the ticks it spanned by the skipped count it reports.
 #[test]
 fn skip_drops_the_missed_ticks_and_reports_them() {
-    let run = emulate("kind = \"skip\"");
+    let run = emulate("kind = \"skip\"", false);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let t = &run.report["timing"];
     let skipped = count(&t["skipped_ticks"]);
@@ -113,12 +118,15 @@ fn skip_drops_the_missed_ticks_and_reports_them() {
 }
 
 /// Abort after 3: the first slow step (index 49) overruns and so do the catch-up steps after
-/// it, and the run stops at exactly 3 overruns with an error that says so, a finalized log
-/// ending on the last step, and `EMU_HEARTBEAT.State = fault` seen by the controller.
+/// it, and the run stops at exactly 3 overruns, in the step of the third (as the log's
+/// per-step count shows), with an error that says so, a finalized log ending on that step, and
+/// `EMU_HEARTBEAT.State = fault` seen by the controller. A shared machine may overrun on its
+/// own before the slow step (its host stealing the CPU for milliseconds): then the run stops
+/// earlier, still at the third.
 #[test]
 fn abort_after_n_stops_at_exactly_n_overruns() {
     let limit = 3;
-    let run = emulate(&format!("kind = \"abort_after\"\nlimit = {limit}"));
+    let run = emulate(&format!("kind = \"abort_after\"\nlimit = {limit}"), true);
     assert_ne!(run.code, 0, "the run must fail");
     let t = &run.report["timing"];
     let steps = count(&t["steps"]);
@@ -127,12 +135,27 @@ fn abort_after_n_stops_at_exactly_n_overruns() {
         t["overruns"]
     );
     assert_eq!(count(&t["overruns"]), limit, "{t}");
-    // Not before the first slow step; at the latest when it and the catch-up steps after it
-    // have overrun `limit` times.
-    assert!(
-        (EVERY_STEPS..=EVERY_STEPS + limit - 1).contains(&steps),
-        "{steps} steps"
-    );
+    // The log's records count the overruns before each step: the last step is the one that
+    // reached the limit, and the steps before the first slow one that overran on their own
+    // were counted too.
+    let timing = touchdown::log::read::read_topics(&run.log, &["/rt/timing"]).expect("timing");
+    let records = &timing["/rt/timing"];
+    let before = |i: usize| count(&records[i].value["overruns"]);
+    let last = records.len() - 1;
+    // (`step` is the model's step count after the step.)
+    assert_eq!(count(&records[last].value["step"]), steps);
+    assert_eq!(before(last), limit - 1, "the abort came after the limit");
+    let on_their_own = (1..records.len().min(EVERY_STEPS as usize))
+        .filter(|&i| before(i) > before(i - 1))
+        .count();
+    // At the latest when the first slow step and the catch-up steps after it have overrun
+    // `limit` times; not before it unless steps overran on their own.
+    assert!(steps < EVERY_STEPS + limit, "{steps} steps");
+    if on_their_own == 0 {
+        assert!(steps >= EVERY_STEPS, "{steps} steps");
+    } else {
+        println!("{on_their_own} overruns before the first slow step, on the machine's account");
+    }
     let error = run.report["error"].as_str().expect("an error");
     let expected = format!(
         "aborted at step {}: {limit} overruns reached the limit of the abort-after-{limit} policy",
