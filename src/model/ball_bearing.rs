@@ -528,27 +528,34 @@ impl BallSetTable {
     /// Every quantity at a radial displacement, the interval found once (the real-time
     /// model's lookup). Allocation-free.
     pub fn sample(&self, deflection_m: f64) -> BallSetSample {
-        let x = deflection_m.max(0.0) / self.step_m;
-        let last = self.force_n.len() - 1;
-        if deflection_m <= 0.0 || x >= last as f64 {
-            return BallSetSample {
+        match self.interval(deflection_m) {
+            Ok((k, f)) if deflection_m > 0.0 => BallSetSample {
+                force_n: lerp(&self.force_n, k, f),
+                stiffness_n_m: (self.force_n[k + 1] - self.force_n[k]) / self.step_m,
+                radial_damping_n_s_m: lerp(&self.radial_damping_n_s_m, k, f),
+                rolling_damping_n_m_s: lerp(&self.rolling_damping_n_m_s, k, f),
+                axial_n: lerp(&self.axial_n, k, f),
+            },
+            _ => BallSetSample {
                 force_n: self.force_n(deflection_m),
                 stiffness_n_m: self.stiffness_n_m(deflection_m),
                 radial_damping_n_s_m: self.radial_damping_n_s_m(deflection_m),
                 rolling_damping_n_m_s: self.rolling_damping_n_m_s(deflection_m),
                 axial_n: self.axial_n(deflection_m),
-            };
+            },
+        }
+    }
+
+    /// Where a displacement (at least 0) falls in the table: `Ok((k, f))` between points k
+    /// and k + 1 at fraction f, or `Err(x / last)` past the last point, x in table steps.
+    fn interval(&self, deflection_m: f64) -> Result<(usize, f64), f64> {
+        let x = deflection_m.max(0.0) / self.step_m;
+        let last = (self.force_n.len() - 1) as f64;
+        if x >= last {
+            return Err(x / last);
         }
         let k = x as usize;
-        let f = x - k as f64;
-        let lerp = |v: &[f64]| v[k] * (1.0 - f) + v[k + 1] * f;
-        BallSetSample {
-            force_n: lerp(&self.force_n),
-            stiffness_n_m: (self.force_n[k + 1] - self.force_n[k]) / self.step_m,
-            radial_damping_n_s_m: lerp(&self.radial_damping_n_s_m),
-            rolling_damping_n_m_s: lerp(&self.rolling_damping_n_m_s),
-            axial_n: lerp(&self.axial_n),
-        }
+        Ok((k, x - k as f64))
     }
 
     /// Rolling damping H at a radial displacement: the balls' contact damping (eq. 23-24) as
@@ -558,14 +565,11 @@ impl BallSetTable {
         if deflection_m <= 0.0 {
             return 0.0;
         }
-        let x = deflection_m / self.step_m;
-        let last = self.rolling_damping_n_m_s.len() - 1;
-        if x >= last as f64 {
-            return self.rolling_damping_n_m_s[last] * (x / last as f64).powf(3.5);
+        let v = &self.rolling_damping_n_m_s;
+        match self.interval(deflection_m) {
+            Ok((k, f)) => lerp(v, k, f),
+            Err(ratio) => v[v.len() - 1] * ratio.powf(3.5),
         }
-        let k = x as usize;
-        let f = x - k as f64;
-        self.rolling_damping_n_m_s[k] * (1.0 - f) + self.rolling_damping_n_m_s[k + 1] * f
     }
 
     /// Radial damping at a radial displacement: the balls' contact damping (eq. 23-24) as the
@@ -575,14 +579,11 @@ impl BallSetTable {
         if deflection_m <= 0.0 {
             return 0.0;
         }
-        let x = deflection_m / self.step_m;
-        let last = self.radial_damping_n_s_m.len() - 1;
-        if x >= last as f64 {
-            return self.radial_damping_n_s_m[last] * (x / last as f64).powf(1.5);
+        let v = &self.radial_damping_n_s_m;
+        match self.interval(deflection_m) {
+            Ok((k, f)) => lerp(v, k, f),
+            Err(ratio) => v[v.len() - 1] * ratio.powf(1.5),
         }
-        let k = x as usize;
-        let f = x - k as f64;
-        self.radial_damping_n_s_m[k] * (1.0 - f) + self.radial_damping_n_s_m[k + 1] * f
     }
 
     /// Radial load for a radial displacement (linear between points; beyond the table the
@@ -591,32 +592,30 @@ impl BallSetTable {
         if deflection_m <= 0.0 {
             return 0.0;
         }
-        let x = deflection_m / self.step_m;
-        let last = self.force_n.len() - 1;
-        if x >= last as f64 {
-            return self.force_n[last] * (x / last as f64).powf(1.5);
+        let v = &self.force_n;
+        match self.interval(deflection_m) {
+            Ok((k, f)) => lerp(v, k, f),
+            Err(ratio) => v[v.len() - 1] * ratio.powf(1.5),
         }
-        let k = x as usize;
-        let f = x - k as f64;
-        self.force_n[k] * (1.0 - f) + self.force_n[k + 1] * f
     }
 
     /// Axial load Σ Q_i sin α_i the balls put on the inner race at a radial displacement
     /// (linear between points; beyond the table in proportion to the radial load).
     pub fn axial_n(&self, deflection_m: f64) -> f64 {
-        let x = deflection_m.max(0.0) / self.step_m;
-        let last = self.axial_n.len() - 1;
-        if x >= last as f64 {
-            let radial_n = self.force_n[last];
-            return if radial_n > 0.0 {
-                self.axial_n[last] * self.force_n(deflection_m) / radial_n
-            } else {
-                self.axial_n[last]
-            };
+        match self.interval(deflection_m) {
+            Ok((k, f)) => lerp(&self.axial_n, k, f),
+            Err(_) => {
+                let (axial_n, radial_n) = (
+                    self.axial_n[self.axial_n.len() - 1],
+                    self.force_n[self.force_n.len() - 1],
+                );
+                if radial_n > 0.0 {
+                    axial_n * self.force_n(deflection_m) / radial_n
+                } else {
+                    axial_n
+                }
+            }
         }
-        let k = x as usize;
-        let f = x - k as f64;
-        self.axial_n[k] * (1.0 - f) + self.axial_n[k + 1] * f
     }
 
     /// Slope dF/dδ of [`BallSetTable::force_n`] (its interval's, or the δ^1.5 law's beyond).
@@ -624,14 +623,16 @@ impl BallSetTable {
         if deflection_m <= 0.0 {
             return 0.0;
         }
-        let x = deflection_m / self.step_m;
-        let last = self.force_n.len() - 1;
-        if x >= last as f64 {
-            return 1.5 * self.force_n(deflection_m) / deflection_m;
+        match self.interval(deflection_m) {
+            Ok((k, _)) => (self.force_n[k + 1] - self.force_n[k]) / self.step_m,
+            Err(_) => 1.5 * self.force_n(deflection_m) / deflection_m,
         }
-        let k = x as usize;
-        (self.force_n[k + 1] - self.force_n[k]) / self.step_m
     }
+}
+
+/// Linear interpolation between `v[k]` and `v[k + 1]` at fraction `f`.
+fn lerp(v: &[f64], k: usize, f: f64) -> f64 {
+    v[k] * (1.0 - f) + v[k + 1] * f
 }
 
 /// One ball's inner-race contact load Q_i (eq. 23, elastic part) against the inner race's

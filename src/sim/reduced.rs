@@ -846,20 +846,22 @@ impl ReducedModel {
         }
         // Substeps: fine where a journal is in contact or may reach it within the step, or an
         // inner race rings on its ball set faster than the free substep resolves.
+        // The ball sets at the step's start, for the check and the drag torques.
+        let balls: [BallSetForce; BEARINGS] = std::array::from_fn(|b| {
+            let bs = &state.bearings[b];
+            self.ball_set(
+                bs.inner_xy_m,
+                bs.inner_v_m_s,
+                bs.outer_xy_m,
+                bs.outer_v_m_s,
+                bs.inner_speed_rad_s,
+            )
+        });
         let free_h = dt / self.free_substeps as f64;
         let near = (0..BEARINGS).any(|b| {
             let (g, closing) = self.gap_and_closing(state, b);
-            let bs = &state.bearings[b];
-            let d = [
-                bs.inner_xy_m[0] - bs.outer_xy_m[0],
-                bs.inner_xy_m[1] - bs.outer_xy_m[1],
-            ];
-            let k_n_m = self
-                .balls
-                .at(d[0].hypot(d[1]), bs.inner_speed_rad_s)
-                .stiffness_n_m;
             g + 2.0 * closing.max(0.0) * dt > -1e-6
-                || k_n_m * free_h * free_h > 0.25 * self.inner_mass_kg
+                || balls[b].stiffness_n_m * free_h * free_h > 0.25 * self.inner_mass_kg
         });
         let substeps = if near {
             self.contact_substeps
@@ -868,18 +870,12 @@ impl ReducedModel {
         };
         let h = dt / substeps as f64;
         // Drag torques (eq. 28-31) at the step's start on the ball set's load, held over it.
-        for b in 0..BEARINGS {
-            let bs = &state.bearings[b];
-            let balls = self.ball_set(
-                bs.inner_xy_m,
-                bs.inner_v_m_s,
-                bs.outer_xy_m,
-                bs.outer_v_m_s,
-                bs.inner_speed_rad_s,
+        for (b, balls) in balls.iter().enumerate() {
+            held.drag_n_m[b] = self.drag.total_n_m(
+                state.bearings[b].inner_speed_rad_s,
+                balls.load_n,
+                balls.axial_n,
             );
-            held.drag_n_m[b] =
-                self.drag
-                    .total_n_m(bs.inner_speed_rad_s, balls.load_n, balls.axial_n);
         }
         out.bearings = [BearingOutput::default(); BEARINGS];
         for _ in 0..substeps {
