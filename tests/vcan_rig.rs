@@ -1,7 +1,8 @@
 //! The emulator and the reference controller as separate processes on real vcan: scenarios
 //! pass with the behaving controller and fail with each fault; malformed traffic from a third
 //! process changes no verdict and shows in the bad-frame counters exactly; an interface taken
-//! down and up again is reopened while the emulator keeps running; the bridge's throughput.
+//! down and up again is reopened while the emulator keeps running; the bridge's frame path and
+//! its log lose no frame.
 //!
 //! Skipped (with a note) where `vcan0` does not exist; `scripts/test-vcan.sh` runs it in a QEMU
 //! guest with `TOUCHDOWN_REQUIRE_VCAN=1`. The guest runs under software emulation, so the
@@ -285,52 +286,66 @@ fn an_interface_taken_down_is_reopened_and_the_emulator_keeps_running() {
     assert!((report["sim_time_s"].as_f64().expect("time") - 1.5).abs() < 1e-6);
 }
 
-fn bench(dir: &Path, frames_per_s: u32, log: bool) -> Value {
-    let mut cmd = Command::new(BIN);
-    cmd.args(["bench-can", "--can", "vcan0", "--seconds", "3"])
-        .args(["--frames-per-s", &frames_per_s.to_string(), "--out"])
-        .arg(dir.join("bench.mcap"));
-    if !log {
-        cmd.arg("--no-log");
+/// The bridge's frame path (`bench-can`) at the feedback rate of the default 1 kHz sample
+/// rate each way, with its MCAP log: every frame arrives, by the per-message counts and the
+/// rolling counters at both ends, and every one is logged. The frames per second it reaches
+/// are a timing figure, which the emulated guest cannot give; `scripts/bench-can.sh` measures
+/// them.
+#[test]
+fn the_bridge_and_its_log_lose_no_frame_either_way() {
+    if !vcan_available("frame path", "vcan0") {
+        return;
     }
-    let o = cmd.output().expect("bench-can");
-    let figures: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+    const FRAMES_PER_S: u64 = 4_000;
+    const SECONDS: u64 = 3;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let o = Command::new(BIN)
+        .args([
+            "bench-can",
+            "--can",
+            "vcan0",
+            "--seconds",
+            &SECONDS.to_string(),
+        ])
+        .args(["--frames-per-s", &FRAMES_PER_S.to_string(), "--out"])
+        .arg(dir.path().join("bench.mcap"))
+        .output()
+        .expect("bench-can");
+    let f: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
         panic!(
             "bench-can JSON: {e}: {}",
             String::from_utf8_lossy(&o.stderr)
         )
     });
     eprintln!(
-        "throughput at {frames_per_s} frames/s each way, log {log}: bridge tx {:.0} frames/s, rx {:.0} frames/s, lost {} to the bridge, {} to the peer, {} log messages",
-        figures["bridge_tx_frames_per_s"],
-        figures["bridge_rx_frames_per_s"],
-        figures["frames_lost_to_bridge"],
-        figures["frames_lost_to_peer"],
-        figures["log_messages"]
+        "frame path at {FRAMES_PER_S} frames/s each way: bridge tx {:.0} frames/s, rx {:.0} frames/s, lost {} to the bridge, {} to the peer, {} log messages",
+        f["bridge_tx_frames_per_s"],
+        f["bridge_rx_frames_per_s"],
+        f["frames_lost_to_bridge"],
+        f["frames_lost_to_peer"],
+        f["log_messages"]
     );
-    assert!(o.status.success(), "{figures}");
-    assert_eq!(u(&figures["frames_lost_to_bridge"]), 0);
-    assert_eq!(u(&figures["frames_lost_to_peer"]), 0);
-    figures
-}
-
-/// The bridge's frame path at 22,000 frames/s offered each way; and with its MCAP log at
-/// 8,000, as the guest's two emulated CPUs are shared by the bridge, the peer and the logger.
-#[test]
-fn the_bridge_carries_20000_frames_per_second_each_way() {
-    if !vcan_available("throughput", "vcan0") {
-        return;
+    assert!(o.status.success(), "{f}");
+    assert_eq!(u(&f["frames_lost_to_bridge"]), 0, "{f}");
+    assert_eq!(u(&f["frames_lost_to_peer"]), 0, "{f}");
+    let offered = FRAMES_PER_S * SECONDS;
+    let bridge = &f["bridge"]["frames"];
+    assert_eq!(
+        u(&f["peer"]["tx_by_message"]["CTRL_HEARTBEAT"]),
+        offered,
+        "{f}"
+    );
+    assert_eq!(
+        u(&bridge["rx_by_message"]["CTRL_HEARTBEAT"]),
+        offered,
+        "{f}"
+    );
+    // Four feedback frames per sample, a sample per four frames offered.
+    for m in ["EMU_POS_A", "EMU_POS_B", "EMU_POWER", "EMU_TOUCHDOWN"] {
+        assert_eq!(u(&bridge["tx_by_message"][m]), offered / 4, "{m}: {f}");
+        assert_eq!(u(&f["peer"]["rx_by_message"][m]), offered / 4, "{m}: {f}");
     }
-    let dir = tempfile::tempdir().expect("tempdir");
-    let f = bench(dir.path(), 22_000, false);
-    assert!(
-        f["bridge_tx_frames_per_s"].as_f64().unwrap_or(0.0) >= 20_000.0,
-        "{f}"
-    );
-    assert!(
-        f["bridge_rx_frames_per_s"].as_f64().unwrap_or(0.0) >= 20_000.0,
-        "{f}"
-    );
-    let f = bench(dir.path(), 8_000, true);
-    assert!(u(&f["log_messages"]) > 2 * 24_000, "{f}");
+    // The log carries every raw frame, both ways, besides its other channels.
+    let frames = u(&bridge["rx_frames"]) + u(&bridge["tx_frames"]);
+    assert!(u(&f["log_messages"]) >= frames, "{frames} frames: {f}");
 }
