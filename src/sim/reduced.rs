@@ -845,7 +845,7 @@ impl ReducedModel {
             held.drive_torque_n_m -= self.brake_torque_n_m * fade;
         }
         // Substeps: fine where a journal is in contact or may reach it within the step, or an
-        // inner race rings on its ball set faster than the free substep resolves.
+        // inner race rings on its ball set beyond the contact substep's ω·h.
         // The ball sets at the step's start, for the check and the drag torques.
         let balls: [BallSetForce; BEARINGS] = std::array::from_fn(|b| {
             let bs = &state.bearings[b];
@@ -861,7 +861,8 @@ impl ReducedModel {
         let near = (0..BEARINGS).any(|b| {
             let (g, closing) = self.gap_and_closing(state, b);
             g + 2.0 * closing.max(0.0) * dt > -1e-6
-                || balls[b].stiffness_n_m * free_h * free_h > 0.25 * self.inner_mass_kg
+                || balls[b].stiffness_n_m * free_h * free_h
+                    > INNER_STABILITY_PRODUCT.powi(2) * self.inner_mass_kg
         });
         let substeps = if near {
             self.contact_substeps
