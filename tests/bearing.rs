@@ -160,3 +160,94 @@ fn ball_set_table_is_hertzian_and_accurate() {
     assert!((slope - 1.5).abs() < 0.03, "log slope {slope}");
     assert_eq!(table.force_n(-1e-6), 0.0);
 }
+
+/// Races that translate together carry their quasi-static balls along (`quasi_static_ball`):
+/// the balls' contacts are not compressed further, so they damp nothing, whether a ball is held
+/// by both contacts (the cage still, the inner race pressed down) or by its outer contact alone
+/// (the cage turning, races centred: the centrifugal force holds each ball out).
+#[test]
+fn quasi_static_balls_ride_with_races_that_move_together() {
+    let b = bearing();
+    let v = [0.3, -0.2];
+    let speed = 0.3f64.hypot(0.2);
+    let pressed = Races {
+        inner_xy_m: [0.0, -20e-6],
+        inner_v_m_s: v,
+        outer_v_m_s: v,
+        cage_angle_rad: -PI / 2.0,
+        ..Races::default()
+    };
+    let turning = Races {
+        inner_v_m_s: v,
+        outer_v_m_s: v,
+        cage_speed_rad_s: 800.0,
+        ..Races::default()
+    };
+    let mut held = [0, 0];
+    for (case, races) in [pressed, turning].iter().enumerate() {
+        for j in 0..b.ball_count {
+            let (_, c) = b.quasi_static_ball(races, j, Ball::default(), 1e-10, 400);
+            if c.inner_load_n <= 0.0 && c.outer_load_n <= 0.0 {
+                continue;
+            }
+            held[case] += 1;
+            for (load, elastic, rate) in [
+                (c.inner_load_n, c.inner_elastic_n, c.inner_rate_m_s),
+                (c.outer_load_n, c.outer_elastic_n, c.outer_rate_m_s),
+            ] {
+                if load > 0.0 {
+                    assert!(
+                        rate.abs() < 1e-2 * speed,
+                        "case {case} ball {j}: rate {rate} m/s"
+                    );
+                    assert!((load - elastic).abs() < 1e-3 * load, "case {case} ball {j}");
+                }
+            }
+        }
+    }
+    // Some balls carry the pressed inner race; all of them are held out when turning.
+    assert!(held[0] >= 3, "{held:?}");
+    assert_eq!(held[1], b.ball_count);
+}
+
+/// A quasi-static ball is massless, so its contacts' damping must balance on it: with the inner
+/// race pressed into the balls and moving, and the cage turning, the net force on each loaded
+/// ball is its centrifugal force alone (the elastic balance) within 1e-6 of the damping force
+/// its contacts carry, and the inner and outer races' damping forces through it are equal and
+/// opposite. The damping then only takes energy out: each contact's damping force has the sign
+/// of its penetration rate.
+#[test]
+fn quasi_static_balls_balance_their_contact_damping() {
+    let b = bearing();
+    let races = Races {
+        inner_xy_m: [0.0, -20e-6],
+        inner_v_m_s: [0.2, -0.4],
+        outer_v_m_s: [-0.05, 0.1],
+        cage_angle_rad: 0.3,
+        cage_speed_rad_s: 800.0,
+        ..Races::default()
+    };
+    let mut damped = 0;
+    for j in 0..b.ball_count {
+        let (ball, c) = b.quasi_static_ball(&races, j, Ball::default(), 1e-10, 400);
+        let damping_n =
+            (c.inner_load_n - c.inner_elastic_n).abs() + (c.outer_load_n - c.outer_elastic_n).abs();
+        if c.inner_load_n <= 0.0 || c.outer_load_n <= 0.0 || damping_n < 1e-3 {
+            continue;
+        }
+        damped += 1;
+        let a = b.ball_acceleration(&races, &ball, &c);
+        let net_n = (a[0] * b.ball_mass_kg).hypot(a[1] * b.ball_mass_kg);
+        assert!(
+            net_n < 1e-6 * damping_n + 1e-10 * c.inner_load_n.max(c.outer_load_n),
+            "ball {j}: net {net_n} N against damping {damping_n} N"
+        );
+        for (load, elastic, rate) in [
+            (c.inner_load_n, c.inner_elastic_n, c.inner_rate_m_s),
+            (c.outer_load_n, c.outer_elastic_n, c.outer_rate_m_s),
+        ] {
+            assert!((load - elastic) * rate >= 0.0, "ball {j}");
+        }
+    }
+    assert!(damped >= 3, "{damped} balls damped");
+}

@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use touchdown::config::{DropConfig, MachineConfig, SupportKind};
+use touchdown::config::{BallDynamics, DropConfig, MachineConfig, SupportKind};
 use touchdown::model::ball_bearing::{Ball, BallBearing, Races};
 use touchdown::model::contact::{Stribeck, hertz_force_n, line_contact_stiffness};
 use touchdown::model::rotor::{Dof, Rotor, dof};
@@ -424,5 +424,37 @@ fn damper_cuts_sustained_contact_force_and_heating() {
     assert!(
         sfd_temp < soft_temp,
         "ball temperature rise with damper {sfd_temp:.2} C vs soft {soft_temp:.2} C"
+    );
+}
+
+/// The balls ring on their Hertz contacts far faster than a first impact lasts (a few ms), so
+/// over the first impact the quasi-static balls (`[drop] balls = "quasi_static"`) must give the
+/// dynamic balls' drop: on the soft support, where the balls' mass rides with the outer race.
+#[test]
+fn quasi_static_balls_give_the_first_impact_of_dynamic_balls() {
+    let config = paper();
+    let dynamic = options(&config, SupportKind::Soft, 0.012);
+    let quasi_static = DropConfig {
+        balls: BallDynamics::QuasiStatic,
+        ..dynamic.clone()
+    };
+    let (_, d, _) = run(&config, &dynamic);
+    let (_, q, y) = run(&config, &quasi_static);
+    assert!(y.iter().all(|v| v.is_finite()));
+    assert_eq!(d.first_contact_s, q.first_contact_s);
+    assert!(d.max_contact_force_n > 1000.0, "{}", d.max_contact_force_n);
+    let force = q.max_contact_force_n / d.max_contact_force_n - 1.0;
+    let penetration = q.max_penetration_um / d.max_penetration_um - 1.0;
+    assert!(
+        force.abs() < 0.04,
+        "force {} vs {} N",
+        q.max_contact_force_n,
+        d.max_contact_force_n
+    );
+    assert!(
+        penetration.abs() < 0.005,
+        "penetration {} vs {} um",
+        q.max_penetration_um,
+        d.max_penetration_um
     );
 }

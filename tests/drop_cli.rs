@@ -32,6 +32,7 @@ fn drop_json_log_and_plots() {
         assert!(v.get(key).is_some(), "summary lacks {key}: {v}");
     }
     assert!((v["sim_time_s"].as_f64().unwrap() - 0.01).abs() < 1e-9);
+    assert_eq!(v["balls"], "dynamic");
     // Near a free fall through the 0.3 mm gap, t = sqrt(2c/g) = 7.8 ms: the rotor's centre of
     // mass falls freely (tests/drop.rs), the journals lag it a little as the released rotor
     // unbends from its levitated shape.
@@ -94,6 +95,9 @@ fn drop_rejects_bad_options_and_files() {
     let out = run(&["drop", "--time-step-s", "0.01"]);
     assert_eq!(out.code, 2);
     assert!(out.stderr.contains("--time-step-s"), "{}", out.stderr);
+    let out = run(&["drop", "--model", "reduced", "--balls", "dynamic"]);
+    assert_eq!(out.code, 2);
+    assert!(out.stderr.contains("--balls"), "{}", out.stderr);
     let dir = tempfile::tempdir().unwrap();
     let not_mcap = dir.path().join("x.mcap");
     std::fs::write(&not_mcap, b"not an mcap file").unwrap();

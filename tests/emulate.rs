@@ -313,6 +313,7 @@ fn validate_reduced_drops_each_case_at_several_rotor_angles() {
     );
     let r = json(&out.stdout);
     assert_eq!(r["phases"], 2);
+    assert_eq!(r["high_fidelity_balls"], "dynamic");
     let case = &r["cases"][0];
     let drops = case["drops"].as_array().expect("drops");
     let phase: Vec<f64> = drops

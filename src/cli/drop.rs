@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::{CliError, print_stdout};
-use crate::config::{MachineConfig, SupportKind};
+use crate::config::{BallDynamics, MachineConfig, SupportKind};
 use crate::log::drop_log::DropLog;
 use crate::sim::drop::DropSummary;
 use crate::sim::offline::{DropModel, run_drop};
@@ -54,6 +54,25 @@ impl From<ModelArg> for DropModel {
     }
 }
 
+/// How the high-fidelity drop moves its balls.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BallsArg {
+    /// Every ball a body (the paper's model).
+    Dynamic,
+    /// Every ball massless at the balance of its contacts and centrifugal force, its mass on
+    /// the outer race, as the reduced model's ball set.
+    QuasiStatic,
+}
+
+impl From<BallsArg> for BallDynamics {
+    fn from(b: BallsArg) -> Self {
+        match b {
+            BallsArg::Dynamic => BallDynamics::Dynamic,
+            BallsArg::QuasiStatic => BallDynamics::QuasiStatic,
+        }
+    }
+}
+
 /// Arguments of `touchdown drop`.
 #[derive(Debug, Args)]
 pub struct DropArgs {
@@ -79,6 +98,9 @@ pub struct DropArgs {
     /// Simulated time after power loss; default: drop.duration_s.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
+    /// How the high-fidelity model moves its balls; default: drop.balls.
+    #[arg(long, value_enum)]
+    pub balls: Option<BallsArg>,
     /// RK4 step; default: drop.time_step_s.
     #[arg(long, value_name = "DT")]
     pub time_step_s: Option<f64>,
@@ -100,6 +122,7 @@ struct Report<'a> {
     support: SupportKind,
     fluid_inertia: bool,
     sfd_clearance_mm: Option<f64>,
+    balls: BallDynamics,
     log: String,
     #[serde(flatten)]
     summary: &'a DropSummary,
@@ -165,6 +188,15 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     }
     if let Some(t) = args.duration_s {
         options.duration_s = positive_duration(t)?;
+    }
+    if let Some(b) = args.balls {
+        if args.model == ModelArg::Reduced {
+            return Err(CliError::Usage {
+                option: "--balls",
+                reason: "the reduced model's ball set is always quasi-static; --balls sets the high-fidelity model's".into(),
+            });
+        }
+        options.balls = b.into();
     }
     if let Some(dt) = args.time_step_s {
         if !(dt.is_finite() && dt > 0.0 && dt <= 1e-4) {
@@ -244,6 +276,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
             support: options.support,
             fluid_inertia,
             sfd_clearance_mm,
+            balls: options.balls,
             log: out.display().to_string(),
             summary: &summary,
             wall_time_s,
@@ -262,6 +295,9 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         config.rotor.drop_speed_rpm,
         args.phase_deg
     );
+    if model == DropModel::HighFidelity && options.balls == BallDynamics::QuasiStatic {
+        let _ = writeln!(t, "balls quasi-static, their mass on the outer race");
+    }
     if let Some(c) = sfd_clearance_mm {
         let _ = writeln!(
             t,

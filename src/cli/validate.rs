@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use super::drop::{positive_duration, support_name};
 use super::{CliError, in_parallel, job_count, print_stdout};
-use crate::config::{MachineConfig, SupportKind};
+use crate::config::{BallDynamics, MachineConfig, SupportKind};
 use crate::sim::drop::DropSummary;
 use crate::sim::offline::{self, DropModel};
 use crate::sim::reduced::{ReducedRun, drop_summary};
@@ -372,6 +372,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             penetration_tolerance: f64,
             life_factor: f64,
             phases: usize,
+            high_fidelity_balls: BallDynamics,
             pass: bool,
             cases: &'a [Comparison],
         }
@@ -382,6 +383,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             penetration_tolerance: PENETRATION_TOLERANCE,
             life_factor: LIFE_FACTOR,
             phases: phases.len(),
+            high_fidelity_balls: drop.balls,
             pass,
             cases: &done,
         };
@@ -400,6 +402,12 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             FORCE_TOLERANCE * 100.0,
             PENETRATION_TOLERANCE * 100.0
         );
+        if drop.balls == BallDynamics::QuasiStatic {
+            let _ = writeln!(
+                t,
+                "the high-fidelity balls quasi-static ([drop] balls), their mass on the outer race\n"
+            );
+        }
         let _ = writeln!(
             t,
             "| case | support | peak force HF / reduced (N) | range HF; reduced (N) | error | penetration HF / reduced (um) | error | drops to failure HF / reduced | backward whirl HF / reduced (drops) | verdict |"

@@ -16,6 +16,31 @@ pub enum SupportKind {
     Sfd,
 }
 
+/// How the high-fidelity drop moves its balls.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BallDynamics {
+    /// Every ball a body with a radial and an axial degree of freedom (paper eq. 27).
+    #[default]
+    Dynamic,
+    /// Every ball massless, wherever its contacts balance its centrifugal force at each
+    /// evaluation and moving as that balance does, its contacts damped along that motion and
+    /// balanced on it, damping included (`BallBearing::quasi_static_ball`); the balls' mass
+    /// rides with the outer race. So the ball set of the reduced model. For studies of what the
+    /// balls' own motion does to a drop.
+    QuasiStatic,
+}
+
+impl BallDynamics {
+    /// The name a config file gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Dynamic => "dynamic",
+            Self::QuasiStatic => "quasi_static",
+        }
+    }
+}
+
 /// Set-up and integration of the offline drop.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -35,6 +60,9 @@ pub struct DropConfig {
     pub sfd_update_interval_s: f64,
     /// Fraction of the run at its end over which the whirl is judged.
     pub whirl_window_fraction: f64,
+    /// How the balls move.
+    #[serde(default)]
+    pub balls: BallDynamics,
 }
 
 impl DropConfig {

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 pub use amb::AmbConfig;
 pub use bearing::{AuxiliaryBearingConfig, BallBearingConfig, ThermalConfig};
-pub use drop::{DropConfig, SupportKind};
+pub use drop::{BallDynamics, DropConfig, SupportKind};
 pub use rotor::{
     DiskConfig, MaterialConfig, RotorConfig, SectionConfig, SupportConfig, UnbalanceConfig,
 };

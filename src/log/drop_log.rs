@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use super::{CHUNK_SIZE_BYTES, LogError};
-use crate::config::{DropConfig, MachineConfig};
+use crate::config::{BallDynamics, DropConfig, MachineConfig};
 use crate::sim::drop::{DropEvent, DropSample, DropSummary};
 use crate::sim::offline::DropModel;
 
@@ -102,6 +102,11 @@ impl DropLog {
             format!("{:?}", options.support).to_lowercase(),
         );
         meta.insert("fluid_inertia".to_string(), fluid_inertia.to_string());
+        let balls = match model {
+            DropModel::HighFidelity => options.balls,
+            DropModel::Reduced => BallDynamics::QuasiStatic,
+        };
+        meta.insert("balls".to_string(), balls.name().to_string());
         meta.insert(
             "time_step_s".to_string(),
             model.step_s(config, options).to_string(),

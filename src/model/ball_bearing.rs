@@ -341,21 +341,53 @@ impl BallBearing {
     /// force balance, by damped Newton iteration from `guess`. Used by the reduced model and by
     /// tests of load sharing. Returns the ball and its contact.
     pub fn equilibrium_ball(&self, races: &Races, j: usize, guess: Ball) -> (Ball, BallContact) {
-        let residual = |b: &Ball| {
-            let c = self.ball_contact(races, j, b);
-            let a = self.ball_acceleration(races, b, &c);
-            ([a[0] * self.ball_mass_kg, a[1] * self.ball_mass_kg], c)
-        };
-        let mut ball = Ball {
+        self.equilibrium_ball_within(races, j, guess, 1e-10, 400)
+    }
+
+    /// Ball j's contact forces and centrifugal force (radial, axial), with its contact.
+    fn net_force_on_ball_n(&self, races: &Races, j: usize, ball: &Ball) -> ([f64; 2], BallContact) {
+        let c = self.ball_contact(races, j, ball);
+        let a = self.ball_acceleration(races, ball, &c);
+        ([a[0] * self.ball_mass_kg, a[1] * self.ball_mass_kg], c)
+    }
+
+    /// [`equilibrium_ball`](Self::equilibrium_ball) to a residual force below
+    /// `relative_tolerance` times the larger contact load, in at most `iterations` Newton
+    /// steps.
+    pub fn equilibrium_ball_within(
+        &self,
+        races: &Races,
+        j: usize,
+        guess: Ball,
+        relative_tolerance: f64,
+        iterations: usize,
+    ) -> (Ball, BallContact) {
+        let at_rest = Ball {
             radial_v_m_s: 0.0,
             axial_v_m_s: 0.0,
             ..guess
         };
+        self.balance_ball(races, j, at_rest, relative_tolerance, iterations)
+    }
+
+    /// Ball j moved from `guess`, at `guess`'s velocity, to where its contacts (damping
+    /// included) and centrifugal force balance: the Newton iteration of
+    /// [`equilibrium_ball_within`](Self::equilibrium_ball_within).
+    fn balance_ball(
+        &self,
+        races: &Races,
+        j: usize,
+        guess: Ball,
+        relative_tolerance: f64,
+        iterations: usize,
+    ) -> (Ball, BallContact) {
+        let residual = |b: &Ball| self.net_force_on_ball_n(races, j, b);
+        let mut ball = guess;
         let (mut f, mut contact) = residual(&ball);
         let h = 1e-9;
-        for _ in 0..400 {
+        for _ in 0..iterations {
             let scale = contact.inner_load_n.max(contact.outer_load_n).max(1e-3);
-            if f[0].abs().max(f[1].abs()) < 1e-10 * scale {
+            if f[0].abs().max(f[1].abs()) < relative_tolerance * scale {
                 break;
             }
             let (fr, _) = residual(&Ball {
@@ -411,6 +443,97 @@ impl BallBearing {
             (f, contact) = next;
         }
         (ball, contact)
+    }
+
+    /// A massless ball that moves with the races: at the velocity with which its elastic balance
+    /// moves as the races and the cage do (the races held still, its contacts' elastic loads
+    /// balance its centrifugal force, [`equilibrium_ball_within`](Self::equilibrium_ball_within);
+    /// implicit function theorem, ḃ = −J⁻¹ ∂R/∂t with J = ∂R/∂b; least squares where one contact
+    /// alone fixes the ball, J of rank one), and displaced from that balance until its contacts'
+    /// damping at their rates along that motion balances too. A massless ball carries no net
+    /// force, so the two races' damping through it is equal and opposite and only dissipates;
+    /// undisplaced, the damping of a ball that rides a whirling race would do work on the races.
+    /// The displacement is the ball's lag behind its balance, over a time c/k = β δ (eq. 23-24:
+    /// a few microseconds), as the reduced model's ball set neglects it (`ball_set_table`).
+    pub fn quasi_static_ball(
+        &self,
+        races: &Races,
+        j: usize,
+        guess: Ball,
+        relative_tolerance: f64,
+        iterations: usize,
+    ) -> (Ball, BallContact) {
+        let still = Races {
+            inner_v_m_s: [0.0; 2],
+            outer_v_m_s: [0.0; 2],
+            ..*races
+        };
+        let (ball, _) =
+            self.equilibrium_ball_within(&still, j, guess, relative_tolerance, iterations);
+        let residual = |r: &Races, b: &Ball| self.net_force_on_ball_n(r, j, b).0;
+        let h = 1e-9;
+        let f = residual(&still, &ball);
+        let fr = residual(
+            &still,
+            &Ball {
+                radial_m: ball.radial_m + h,
+                ..ball
+            },
+        );
+        let fa = residual(
+            &still,
+            &Ball {
+                axial_m: ball.axial_m + h,
+                ..ball
+            },
+        );
+        // The races and the cage moved on for τ (a nanometre at 1 m/s).
+        let tau = 1e-9;
+        let moved = Races {
+            inner_xy_m: [
+                races.inner_xy_m[0] + tau * races.inner_v_m_s[0],
+                races.inner_xy_m[1] + tau * races.inner_v_m_s[1],
+            ],
+            outer_xy_m: [
+                races.outer_xy_m[0] + tau * races.outer_v_m_s[0],
+                races.outer_xy_m[1] + tau * races.outer_v_m_s[1],
+            ],
+            cage_angle_rad: races.cage_angle_rad + tau * races.cage_speed_rad_s,
+            ..still
+        };
+        let ft = residual(&moved, &ball);
+        let jac = [
+            [(fr[0] - f[0]) / h, (fa[0] - f[0]) / h],
+            [(fr[1] - f[1]) / h, (fa[1] - f[1]) / h],
+        ];
+        let rate = [(ft[0] - f[0]) / tau, (ft[1] - f[1]) / tau];
+        // (JᵀJ + λI) ḃ = −Jᵀ Ṙ, λ a trace's 1e-9: J⁻¹ where J is regular.
+        let mut a = [[0.0; 2]; 2];
+        let mut rhs = [0.0; 2];
+        for r in 0..2 {
+            for c in 0..2 {
+                a[r][c] = jac[0][r] * jac[0][c] + jac[1][r] * jac[1][c];
+            }
+            rhs[r] = -(jac[0][r] * rate[0] + jac[1][r] * rate[1]);
+        }
+        let lambda = 1e-9 * (a[0][0] + a[1][1]);
+        a[0][0] += lambda;
+        a[1][1] += lambda;
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let velocity = if det > 0.0 {
+            [
+                (a[1][1] * rhs[0] - a[0][1] * rhs[1]) / det,
+                (a[0][0] * rhs[1] - a[1][0] * rhs[0]) / det,
+            ]
+        } else {
+            [0.0; 2]
+        };
+        let moving = Ball {
+            radial_v_m_s: velocity[0],
+            axial_v_m_s: velocity[1],
+            ..ball
+        };
+        self.balance_ball(races, j, moving, relative_tolerance, iterations)
     }
 }
 

@@ -6,7 +6,9 @@
 //! its spin angle and speed; for each bearing the inner race (x, y, spin angle and speed, eq.
 //! 25 and 32), the outer race (x, y, eq. 26 or 12), the cage angle and every ball's radial and
 //! axial displacement and velocity (eq. 27); and four energy accumulators (friction, contact
-//! damping, drag, damper film) for the energy balance.
+//! damping, drag, damper film) for the energy balance. With `[drop] balls = "quasi_static"`
+//! the balls' entries stay put: each ball is solved to its equilibrium at every evaluation
+//! instead, and its mass moves with the outer race.
 //!
 //! The damper film is refreshed at its own, slower rate (multirate): at each refresh the FE
 //! Reynolds solution at the outer race's position gives the film's damping and added-mass
@@ -15,8 +17,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-use crate::config::{AuxiliaryBearingConfig, DropConfig, MachineConfig, SupportKind};
-use crate::model::ball_bearing::{Ball, BallBearing, Races};
+use crate::config::{AuxiliaryBearingConfig, BallDynamics, DropConfig, MachineConfig, SupportKind};
+use crate::model::ball_bearing::{Ball, BallBearing, BallContact, Races};
 use crate::model::contact::{Stribeck, hertz_force_n, line_contact_stiffness};
 use crate::model::fatigue::{FatigueError, FatigueSummary, InnerRaceFatigue, SnCurve};
 use crate::model::rotor::{Dof, Rotor, dof};
@@ -357,6 +359,9 @@ pub struct DropSystem {
     time_step_s: f64,
     initial: Vec<f64>,
     acc: DVector<f64>,
+    /// Where the balls are quasi-static ([`BallDynamics::QuasiStatic`]): each ball's last
+    /// equilibrium (bearing-major), the warm start of its next.
+    settled_balls: Option<Vec<Ball>>,
 }
 
 /// Rotor–inner-race contact at one station (eq. 33-41).
@@ -413,7 +418,12 @@ impl DropSystem {
             stations: stations.len(),
         };
         let film_state = vec![FilmCoefficients::default(); stations.len()];
-        let outer_mass_kg = bearing.outer_race_mass_kg;
+        let quasi_static = options.balls == BallDynamics::QuasiStatic;
+        let outer_mass_kg = if quasi_static {
+            bearing.outer_race_mass_kg + bearing.ball_mass_kg * bearing.ball_count as f64
+        } else {
+            bearing.outer_race_mass_kg
+        };
         let thermal = thermal_network(config, ab, &bearing, options.support);
         if options.support == SupportKind::Sfd && film.is_none() {
             return Err(DropError::MissingSection("sfd"));
@@ -463,9 +473,19 @@ impl DropSystem {
             ball_race_friction: ab.ball_race_friction,
             initial: Vec::new(),
             acc: DVector::zeros(n),
+            settled_balls: None,
             rotor,
         };
         system.initial = system.levitated_state(config, drop)?;
+        if quasi_static {
+            let y = &system.initial;
+            system.settled_balls = Some(
+                (0..layout.stations)
+                    .flat_map(|b| (0..layout.balls).map(move |j| (b, j)))
+                    .map(|(b, j)| system.ball(y, b, j))
+                    .collect(),
+            );
+        }
         Ok(system)
     }
 
@@ -539,6 +559,12 @@ impl DropSystem {
             cage_speed_rad_s: self.bearing.cage_ratio * y[s + 5],
             thermal: self.thermal.growth(&y[s + 11..s + 11 + LUMPS]),
         }
+    }
+
+    /// A quasi-static ball ([`BallBearing::quasi_static_ball`]) from `guess` (its last), to a
+    /// residual of 1e-6 of its load.
+    fn settle_ball(&self, races: &Races, j: usize, guess: Ball) -> (Ball, BallContact) {
+        self.bearing.quasi_static_ball(races, j, guess, 1e-6, 20)
     }
 
     fn ball(&self, y: &[f64], b: usize, j: usize) -> Ball {
@@ -701,7 +727,13 @@ impl DropSystem {
             o.ball_inner_loads_n.clear();
             o.ball_inner_angles_rad.clear();
             for j in 0..l.balls {
-                let bc = self.bearing.ball_contact(&races, j, &self.ball(y, b, j));
+                let bc = match &self.settled_balls {
+                    Some(settled) => {
+                        let guess = settled[b * l.balls + j];
+                        self.settle_ball(&races, j, guess).1
+                    }
+                    None => self.bearing.ball_contact(&races, j, &self.ball(y, b, j)),
+                };
                 o.ball_inner_loads_n.push(bc.inner_load_n);
                 o.ball_inner_angles_rad.push(bc.inner_angle_rad);
             }
@@ -784,14 +816,26 @@ impl OdeSystem for DropSystem {
             );
             let mut axial_on_inner = 0.0;
             for j in 0..l.balls {
-                let ball = self.ball(y, b, j);
-                let bc = self.bearing.ball_contact(&races, j, &ball);
-                let a = self.bearing.ball_acceleration(&races, &ball, &bc);
                 let i = l.ball(b, j);
-                dy[i] = ball.radial_v_m_s;
-                dy[i + 1] = ball.axial_v_m_s;
-                dy[i + 2] = a[0] - g * bc.azimuth_rad.sin();
-                dy[i + 3] = a[1];
+                let bc =
+                    if let Some(guess) = self.settled_balls.as_ref().map(|s| s[b * l.balls + j]) {
+                        // Massless: the state's ball stays where it started, unused.
+                        let (ball, bc) = self.settle_ball(&races, j, guess);
+                        if let Some(settled) = self.settled_balls.as_mut() {
+                            settled[b * l.balls + j] = ball;
+                        }
+                        dy[i..i + 4].fill(0.0);
+                        bc
+                    } else {
+                        let ball = self.ball(y, b, j);
+                        let bc = self.bearing.ball_contact(&races, j, &ball);
+                        let a = self.bearing.ball_acceleration(&races, &ball, &bc);
+                        dy[i] = ball.radial_v_m_s;
+                        dy[i + 1] = ball.axial_v_m_s;
+                        dy[i + 2] = a[0] - g * bc.azimuth_rad.sin();
+                        dy[i + 3] = a[1];
+                        bc
+                    };
                 for k in 0..2 {
                     f_inner[k] += bc.force_on_inner_n[k];
                     f_outer[k] += bc.force_on_outer_n[k];
