@@ -164,7 +164,9 @@ fn ball_set_table_is_hertzian_and_accurate() {
 /// Races that translate together carry their quasi-static balls along (`quasi_static_ball`):
 /// the balls' contacts are not compressed further, so they damp nothing, whether a ball is held
 /// by both contacts (the cage still, the inner race pressed down) or by its outer contact alone
-/// (the cage turning, races centred: the centrifugal force holds each ball out).
+/// (the cage turning, races centred: the centrifugal force holds each ball out). A ball held by
+/// both moves at the races' velocity along its radius (within 1%: turning, its centrifugal
+/// force grows as it moves out).
 #[test]
 fn quasi_static_balls_ride_with_races_that_move_together() {
     let b = bearing();
@@ -186,11 +188,18 @@ fn quasi_static_balls_ride_with_races_that_move_together() {
     let mut held = [0, 0];
     for (case, races) in [pressed, turning].iter().enumerate() {
         for j in 0..b.ball_count {
-            let (_, c) = b.quasi_static_ball(races, j, Ball::default(), 1e-10, 400);
+            let (ball, c) = b.quasi_static_ball(races, j, Ball::default(), 1e-10, 400);
             if c.inner_load_n <= 0.0 && c.outer_load_n <= 0.0 {
                 continue;
             }
             held[case] += 1;
+            let along = v[0] * c.azimuth_rad.cos() + v[1] * c.azimuth_rad.sin();
+            let both = c.inner_load_n > 0.0 && c.outer_load_n > 0.0;
+            assert!(
+                !both || (ball.radial_v_m_s - along).abs() < 1e-2 * speed,
+                "case {case} ball {j}: {} vs {along} m/s",
+                ball.radial_v_m_s
+            );
             for (load, elastic, rate) in [
                 (c.inner_load_n, c.inner_elastic_n, c.inner_rate_m_s),
                 (c.outer_load_n, c.outer_elastic_n, c.outer_rate_m_s),
