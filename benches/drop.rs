@@ -8,7 +8,8 @@ use std::rc::Rc;
 use std::time::Instant;
 
 use touchdown::config::{MachineConfig, SupportKind};
-use touchdown::sim::drop::{DropSystem, FilmCoefficients, SqueezeFilm, simulate};
+use touchdown::model::sfd::{FilmCoefficients, SfdError};
+use touchdown::sim::drop::{DropSystem, SqueezeFilm, simulate};
 use touchdown::sim::drop_film::fe_film;
 
 /// Times every call of the film model it wraps.
@@ -23,7 +24,7 @@ impl SqueezeFilm for Timed {
         &mut self,
         position_m: [f64; 2],
         velocity_m_s: [f64; 2],
-    ) -> Result<FilmCoefficients, String> {
+    ) -> Result<FilmCoefficients, SfdError> {
         let t = Instant::now();
         let c = self.inner.coefficients(position_m, velocity_m_s);
         self.seconds

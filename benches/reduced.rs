@@ -8,8 +8,8 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use touchdown::config::MachineConfig;
+use touchdown::emulator::record::{Event, ThermalSample};
 use touchdown::emulator::{Emulator, Outbox};
-use touchdown::rt::sample::{Event, ThermalSample};
 use touchdown::scenario::Scenario;
 use touchdown::sim::reduced::{Inputs, Options, Outputs, ReducedModel};
 use touchdown::sim::reduced_fatigue::{FatigueSample, ReducedFatigue};

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""python-can oracle for tests/candump.rs: the independent Python `python-can` package
+"""python-can oracle for tests/io/candump.rs: the independent Python `python-can` package
 (`pip install 'python-can>=4.2,<5'`) reads a candump log (`candump -l` / `-L` format) with its
 `can.CanutilsLogReader`, so touchdown's export is checked against another reader of the format.
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""cantools oracle for tests/can_codec.rs: the independent Python `cantools` package
+"""cantools oracle for tests/io/can_codec.rs: the independent Python `cantools` package
 (`pip install 'cantools>=39'`) loads configs/touchdown.dbc and decodes and encodes frames, so the
 Rust codec is checked byte for byte against another reading of the same DBC.
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Rainflow oracle for tests/fatigue.rs: reads a JSON list of series (lists of numbers) on stdin
+"""Rainflow oracle for tests/physics/fatigue.rs: reads a JSON list of series (lists of numbers) on stdin
 and prints, as one JSON list with one object per series, what the independent Python `rainflow`
 package (ASTM E1049-85, `pip install 'rainflow>=3.2,<4'`) finds:
   {"count_cycles": [[range, count], ...],            # rainflow.count_cycles(series)

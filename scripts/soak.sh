@@ -7,7 +7,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cycles=${1:-${TOUCHDOWN_SOAK_CYCLES:-20}}
-cargo build --release --quiet
+# The features of scripts/test.sh's build (the vcan tests' gate), so that the soak reuses its
+# binary instead of building the crate a second time.
+cargo build --release --quiet --features vcan-tests
 scripts/setup.sh
 cmd=(.venv/bin/python scripts/soak.py --can vcan0 --cycles "$cycles" --out target/soak)
 if [[ -e /sys/class/net/vcan0 ]]; then

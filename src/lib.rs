@@ -1,15 +1,19 @@
 //! touchdown: a real-time hardware-in-the-loop drop emulator for active-magnetic-bearing
 //! machines, and the high-fidelity drop model it is checked against.
 //!
-//! - [`model`]: pure physics (rotor, ...): no threads, CAN or files.
-//! - [`sim`]: analyses and steppers built from the models (modal analysis, ...).
-//! - [`config`]: the machine as TOML, validated with key paths in every message.
-//! - [`rt`]: clocks, the fixed-step loop and its timing statistics.
-//! - [`emulator`] and [`scenario`]: the emulated machine as the solver thread steps it, and the
-//!   timelines of injected events it runs.
-//! - [`rig`]: the reference AMB supervisor the emulator is tested with.
-//! - [`sweep`]: design sweeps over parameter axes, local or as Slurm job arrays, merged.
-//! - [`log`], [`plot`] and [`cli`]: the edges: MCAP logs, PNG plots and the command line.
+//! The modules in layers, lowest first; each uses only the layers below its own
+//! (`tests/system/layering.rs` holds the source to it):
+//!
+//! 0. [`rng`], [`plot`], [`rt`]: seeded randomness, PNG charts; clocks, the fixed-step loop, timing.
+//! 1. [`can`]: the CAN protocol, its codec, counters and transports.
+//! 2. [`config`]: the machine as TOML, validated with key paths in every message.
+//! 3. [`model`]: pure physics (rotor, bearings, damper, contacts, heat, fatigue, magnetic bearings).
+//! 4. [`sim`], [`scenario`]: drops and analyses built from the models; scenario timelines.
+//! 5. [`emulator`]: the emulated machine as the solver steps it, its records and the verdict.
+//! 6. [`log`], [`rig`]: MCAP logs and candump; the reference AMB supervisor.
+//! 7. [`runtime`]: a run's threads, the CAN bridge and shared memory.
+//! 8. [`replay`], [`sweep`]: logged runs replayed and verified; design sweeps.
+//! 9. [`cli`]: the command line.
 
 #![deny(missing_docs)]
 
@@ -24,6 +28,7 @@ pub mod replay;
 pub mod rig;
 pub mod rng;
 pub mod rt;
+pub mod runtime;
 pub mod scenario;
 pub mod sim;
 pub mod sweep;

@@ -4,7 +4,7 @@
 
 use can_dbc::{AttributeValue, ByteOrder, Dbc, MessageId, MultiplexIndicator, ValueType};
 
-use super::codec::{CtrlState, EmuState, ShutdownReason};
+use super::enums::{CtrlState, EmuState, ShutdownReason};
 
 /// The protocol file, `configs/touchdown.dbc`, compiled into the binary.
 pub const EMBEDDED_DBC: &str = include_str!("../../configs/touchdown.dbc");

@@ -5,20 +5,23 @@
 //!   layouts, validated against every message and signal the typed layer uses.
 //! - [`codec`]: the typed messages ([`EmuPos`], [`CtrlCmd`], ...) in physical units, their
 //!   allocation-free, saturating [`Message::encode`], [`Protocol::decode`] of hostile frames into
-//!   [`DecodeError`]s, and the [`CounterTracker`] of rolling counters.
-//!
+//!   [`DecodeError`]s, and the [`CounterTracker`] of rolling counters;
+//! - [`enums`]: the enumerated signals ([`EmuState`], [`CtrlState`], [`ShutdownReason`]);
+//! - [`counters`]: what an endpoint counts (frames per message, bad frames, counter jumps, link);
 //! - [`transport`]: the buses (SocketCAN, the in-process loopback) behind one trait;
-//! - [`bridge`]: the emulator's end of the bus (feedback out, commands in, counters, the raw
-//!   frames to the log).
+//! - [`record`]: a frame as the bus carried it, with its direction and both clocks (as logged).
 
-pub mod bridge;
 pub mod codec;
+pub mod counters;
 pub mod dbc;
+pub mod enums;
+pub mod record;
 pub mod transport;
 
 pub use codec::{
-    Bearing, CounterCheck, CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState,
-    DecodeError, Decoded, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos, EmuPower, EmuSpeed,
-    EmuState, EmuTouchdown, Encoded, Frame, Message, ShutdownReason,
+    Bearing, CounterCheck, CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, DecodeError,
+    Decoded, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos, EmuPower, EmuSpeed, EmuTouchdown,
+    Encoded, Frame, Message,
 };
 pub use dbc::{EMBEDDED_DBC, MessageKind, MessageLayout, Protocol, ProtocolError, SignalLayout};
+pub use enums::{CtrlState, EmuState, ShutdownReason};

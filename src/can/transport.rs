@@ -14,6 +14,7 @@ use std::future::Future;
 use std::io;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
+use std::time::Duration;
 
 use socketcan::{EmbeddedFrame, ExtendedId, Id, StandardId};
 use tokio::sync::{mpsc, watch};
@@ -318,4 +319,18 @@ impl Link for LoopbackLink {
             Err(mpsc::error::TryRecvError::Disconnected) => Err(down_error()),
         }
     }
+}
+
+/// How often an endpoint polls its link and queues (tokio's timer resolution).
+pub const POLL_PERIOD: Duration = Duration::from_millis(1);
+
+/// Takes up to [`DRAIN_MAX_FRAMES`] frames already waiting on `link`.
+pub fn drain<L: Link>(link: &L, mut on_frame: impl FnMut(&Frame)) -> io::Result<()> {
+    for _ in 0..DRAIN_MAX_FRAMES {
+        match link.try_recv()? {
+            Some(f) => on_frame(&f),
+            None => break,
+        }
+    }
+    Ok(())
 }

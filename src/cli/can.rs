@@ -12,17 +12,17 @@ use serde::Serialize;
 
 use super::emulate::{FaultArg, parse_fault};
 use super::{CliError, print_stdout};
-use crate::can::bridge::{
-    BridgeChannels, BridgeReport, BridgeSettings, FrameCounters, drain, run_bridge,
-};
+use crate::can::counters::FrameCounters;
+use crate::can::transport::drain;
 use crate::can::transport::{Link, SocketCan, Transport};
 use crate::can::{CounterTracker, CtrlHeartbeat, CtrlState, Frame, Message, MessageKind, Protocol};
+use crate::emulator::record::{StateSample, flags};
 use crate::log::run_log::{RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Periods, Supervisor};
 use crate::rig::run::run_controller;
 use crate::rng::SplitMix64;
-use crate::rt::sample::{StateSample, flags};
 use crate::rt::signal::StopFlag;
+use crate::runtime::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
 
 /// Arguments of `touchdown rig-controller`.
 #[derive(Debug, Args)]

@@ -9,10 +9,11 @@ use serde_json::json;
 
 use super::{CliError, print_stdout};
 use crate::can::Protocol;
+use crate::can::record::CanDirection;
+use crate::emulator::record::LogRecord;
 use crate::log::can_frames::{can_bus, read_can_records};
 use crate::log::candump::{CandumpError, Labels, RX_SUFFIX, export, import};
 use crate::log::run_log::{RunLog, RunMeta};
-use crate::rt::sample::{CanDirection, LogRecord};
 
 /// Arguments of `touchdown export`.
 #[derive(Debug, Args)]

@@ -9,10 +9,11 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::{CliError, print_stdout};
+use crate::config::overrides::Override;
 use crate::config::{BallDynamics, MachineConfig, SupportKind};
 use crate::log::drop_log::DropLog;
-use crate::sim::drop::DropSummary;
 use crate::sim::offline::{DropModel, run_drop};
+use crate::sim::trace::DropSummary;
 
 /// Outer-race support, as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -141,13 +142,27 @@ pub(crate) fn positive_duration(t: f64) -> Result<f64, CliError> {
     }
 }
 
-/// Short name of a support.
-pub(crate) fn support_name(support: SupportKind) -> &'static str {
-    match support {
-        SupportKind::Fixed => "fixed",
-        SupportKind::Soft => "soft",
-        SupportKind::Sfd => "sfd",
+/// The machine of `--config` (default: the paper's) with `--duration-s` applied and validated,
+/// and its drop set-up, for the commands that run many drops of it.
+pub(crate) fn drops_of(
+    path: Option<&std::path::Path>,
+    duration_s: Option<f64>,
+) -> Result<(MachineConfig, crate::config::DropConfig), CliError> {
+    let no_drop = || CliError::Usage {
+        option: "--config",
+        reason: "the file has no [drop] section".into(),
+    };
+    let base = MachineConfig::load_or_paper(path)?;
+    if base.drop.is_none() {
+        return Err(no_drop());
     }
+    let overrides = match duration_s {
+        Some(t) => vec![Override::new("--duration-s", "drop.duration_s", &t)?],
+        None => Vec::new(),
+    };
+    let config = base.overridden(&overrides)?;
+    let drop = config.drop.clone().ok_or_else(no_drop)?;
+    Ok((config, drop))
 }
 
 /// One drop in `model`, logged to `out`; `on_progress` gets the simulated time of each sample.
@@ -177,17 +192,23 @@ pub(crate) fn run_logged(
 
 /// Runs `touchdown drop`.
 pub fn run(args: &DropArgs) -> Result<(), CliError> {
-    let mut config = MachineConfig::load_or_paper(args.config.as_deref())?;
-    let drop = config.drop.clone().ok_or(CliError::Usage {
-        option: "--config",
-        reason: "the file has no [drop] section".into(),
-    })?;
-    let mut options = drop.clone();
+    let base = MachineConfig::load_or_paper(args.config.as_deref())?;
+    let Some(drop) = &base.drop else {
+        return Err(CliError::Usage {
+            option: "--config",
+            reason: "the file has no [drop] section".into(),
+        });
+    };
+    let mut overrides = Vec::new();
     if let Some(s) = args.support {
-        options.support = s.into();
+        overrides.push(Override::new(
+            "--support",
+            "drop.support",
+            &SupportKind::from(s),
+        )?);
     }
     if let Some(t) = args.duration_s {
-        options.duration_s = positive_duration(t)?;
+        overrides.push(Override::new("--duration-s", "drop.duration_s", &t)?);
     }
     if let Some(b) = args.balls {
         if args.model == ModelArg::Reduced {
@@ -196,7 +217,11 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
                 reason: "the reduced model's ball set is always quasi-static; --balls sets the high-fidelity model's".into(),
             });
         }
-        options.balls = b.into();
+        overrides.push(Override::new(
+            "--balls",
+            "drop.balls",
+            &BallDynamics::from(b),
+        )?);
     }
     if let Some(dt) = args.time_step_s {
         if !(dt.is_finite() && dt > 0.0 && dt <= 1e-4) {
@@ -205,22 +230,31 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
                 reason: format!("must be in (0, 1e-4], got {dt}"),
             });
         }
-        options.time_step_s = dt;
-        options.output_interval_s = options.output_interval_s.max(dt);
+        overrides.push(Override::new("--time-step-s", "drop.time_step_s", &dt)?);
+        overrides.push(Override::new(
+            "--time-step-s",
+            "drop.output_interval_s",
+            &drop.output_interval_s.max(dt),
+        )?);
     }
     if let Some(c) = args.sfd_clearance_mm {
-        let sfd = config.sfd.as_mut().ok_or(CliError::Usage {
-            option: "--sfd-clearance-mm",
-            reason: "the configuration has no [sfd] section".into(),
-        })?;
-        if !(c.is_finite() && c > 0.0 && c * 1e-3 < sfd.diameter_m / 2.0) {
+        if base.sfd.is_none() {
             return Err(CliError::Usage {
                 option: "--sfd-clearance-mm",
-                reason: format!("must be positive and below the damper radius, got {c}"),
+                reason: "the configuration has no [sfd] section".into(),
             });
         }
-        sfd.radial_clearance_m = c * 1e-3;
+        overrides.push(Override::new(
+            "--sfd-clearance-mm",
+            "sfd.radial_clearance_m",
+            &(c * 1e-3),
+        )?);
     }
+    let mut config = base.overridden(&overrides)?;
+    let options = config.drop.clone().ok_or(CliError::Usage {
+        option: "--config",
+        reason: "the file has no [drop] section".into(),
+    })?;
     if !args.phase_deg.is_finite() {
         return Err(CliError::Usage {
             option: "--phase-deg",
@@ -236,7 +270,7 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
     }
     let fluid_inertia =
         !args.no_fluid_inertia && config.sfd.as_ref().is_none_or(|s| s.fluid_inertia);
-    let support_name = support_name(options.support);
+    let support_name = options.support.name();
     let model = DropModel::from(args.model);
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(match model {

@@ -9,9 +9,9 @@ use clap::Args;
 use super::drop::positive_duration;
 use super::{CliError, print_stdout};
 use crate::config::{ConfigError, MachineConfig, Source};
-use crate::emulator::run::{CanBus, RunError, RunOptions, RunReport, run};
 use crate::log::run_log::RunMeta;
 use crate::rig::controller::Fault;
+use crate::runtime::run::{CanBus, RunError, RunOptions, RunReport, run};
 use crate::scenario::Scenario;
 
 /// Arguments of `touchdown emulate`.

@@ -95,6 +95,9 @@ pub enum CliError {
     /// The configuration file is missing, not TOML, or invalid.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// A command-line value makes the configuration invalid.
+    #[error(transparent)]
+    Override(#[from] crate::config::overrides::OverrideError),
     /// A command-line value is out of range.
     #[error("{option}: {reason}")]
     Usage {
@@ -124,9 +127,19 @@ pub enum CliError {
     /// A run completed but failed its checks.
     #[error("{0}")]
     Failed(String),
+    /// A case of a study or a validation failed, or its worker did not return.
+    #[error("{command}: case {case}: {reason}")]
+    Case {
+        /// The command (`study`, `validate-reduced`).
+        command: &'static str,
+        /// The case, with its drop phase where it has one.
+        case: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// The shared-memory transport failed, or nothing arrived on it.
     #[error(transparent)]
-    Shm(#[from] crate::rt::shm::ShmError),
+    Shm(#[from] crate::runtime::shm::ShmError),
     /// A sweep's plan, directory or run failed.
     #[error(transparent)]
     Sweep(Box<crate::sweep::SweepError>),
@@ -170,9 +183,11 @@ impl CliError {
     /// 2 for bad input, 1 for a failed run.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Config(_) | CliError::Usage { .. } => 2,
+            CliError::Config(_) | CliError::Override(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
-            CliError::OfflineDrop(crate::sim::offline::OfflineDropError::Film(_)) => 2,
+            CliError::OfflineDrop(crate::sim::offline::OfflineDropError::Film(
+                crate::model::sfd::SfdError::Config(_),
+            )) => 2,
             CliError::Sweep(e) if e.is_bad_input() => 2,
             CliError::Candump(e) if e.is_bad_input() => 2,
             CliError::Send(e) if e.is_bad_input() => 2,
@@ -182,8 +197,8 @@ impl CliError {
                 | crate::log::recover::RecoverError::SameFile { .. },
             ) => 2,
             CliError::Shm(
-                crate::rt::shm::ShmError::InvalidInstance { .. }
-                | crate::rt::shm::ShmError::InvalidPrefix { .. },
+                crate::runtime::shm::ShmError::InvalidInstance { .. }
+                | crate::runtime::shm::ShmError::InvalidPrefix { .. },
             ) => 2,
             CliError::Modal(_)
             | CliError::Drop(_)
@@ -192,6 +207,7 @@ impl CliError {
             | CliError::Sfd(_)
             | CliError::Plot(_)
             | CliError::Failed(_)
+            | CliError::Case { .. }
             | CliError::Shm(_)
             | CliError::Sweep(_)
             | CliError::Candump(_)
@@ -260,15 +276,15 @@ pub(crate) fn job_count(jobs: Option<usize>, cases: usize) -> usize {
 
 /// Runs `run` on every case on `jobs` worker threads, each taking the next case; the outcomes in
 /// the cases' order (`None` for a case no worker reached).
-pub(crate) fn in_parallel<C: Sync, R: Send>(
+pub(crate) fn in_parallel<C: Sync, R: Send, E: Send>(
     cases: &[C],
     jobs: usize,
-    run: impl Fn(&C) -> Result<R, CliError> + Sync,
-) -> Vec<Option<Result<R, CliError>>> {
+    run: impl Fn(&C) -> Result<R, E> + Sync,
+) -> Vec<Option<Result<R, E>>> {
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicUsize, Ordering};
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<R, CliError>>>> =
+    let results: Mutex<Vec<Option<Result<R, E>>>> =
         Mutex::new((0..cases.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..jobs {

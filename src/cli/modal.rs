@@ -9,8 +9,9 @@ use serde::Serialize;
 use super::{CliError, print_stdout};
 use crate::config::{MachineConfig, Source};
 use crate::model::rotor::{LinearSupports, Rotor};
+use crate::model::rpm_to_rad_s;
 use crate::plot::{Chart, Mark, Series};
-use crate::sim::modal::{Campbell, CriticalSpeed, ModalModel, Mode, Whirl, rpm_to_rad_s};
+use crate::sim::modal::{Campbell, CriticalSpeed, ModalModel, Mode, Whirl};
 
 /// Arguments of `touchdown modal`.
 #[derive(Debug, Args)]
@@ -118,7 +119,9 @@ pub fn run(args: &ModalArgs) -> Result<(), CliError> {
             reason: format!("must be positive, got {max_rpm}"),
         });
     }
-    let criticals = model.critical_speeds(rpm_to_rad_s(max_rpm), 240)?;
+    // The critical-speed search solves the modes at 241 speeds: only the outputs that show
+    // critical speeds (the single-speed report and the diagram) pay for it.
+    let criticals = || model.critical_speeds(rpm_to_rad_s(max_rpm), 240);
 
     if let Some(path) = &args.plot {
         let speeds = match &sweep {
@@ -126,7 +129,7 @@ pub fn run(args: &ModalArgs) -> Result<(), CliError> {
             None => (0..=60).map(|i| 1.5 * drop_rpm * i as f64 / 60.0).collect(),
         };
         let campbell = model.campbell(&speeds, args.modes)?;
-        campbell_chart(&config.name, &campbell, &criticals).draw_png(path, 1100, 750)?;
+        campbell_chart(&config.name, &campbell, &criticals()?).draw_png(path, 1100, 750)?;
         eprintln!("touchdown: wrote Campbell diagram {}", path.display());
     }
 
@@ -140,6 +143,7 @@ pub fn run(args: &ModalArgs) -> Result<(), CliError> {
         return print_stdout(&text);
     }
 
+    let criticals = criticals()?;
     let speed_rpm = args.speed_rpm.unwrap_or(drop_rpm);
     let modes: Vec<Mode> = model
         .modes(rpm_to_rad_s(speed_rpm))?

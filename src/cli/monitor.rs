@@ -12,8 +12,9 @@ use clap::Args;
 use serde::Serialize;
 
 use super::{CliError, print_stdout};
-use crate::rt::sample::{BEARINGS, StateSample, flags};
-use crate::rt::shm::{ShmError, StateSubscriber};
+use crate::emulator::record::{StateSample, flags};
+use crate::runtime::shm::{ShmError, StateSubscriber};
+use crate::sim::reduced::BEARINGS;
 
 /// Sleep between polls. At 1 kHz a poll drains a couple of samples; the subscriber buffer holds
 /// a second's worth, so a late wake-up loses nothing, and 500 wake-ups/s cost little CPU.

@@ -8,11 +8,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use super::drop::{positive_duration, run_logged, support_name};
+use super::drop::{drops_of, run_logged};
 use super::{CliError, in_parallel, job_count, print_stdout};
+use crate::config::overrides::Override;
 use crate::config::{MachineConfig, SupportKind};
 use crate::plot::{Chart, Mark, Series};
-use crate::sim::drop::DropSummary;
+use crate::sim::trace::DropSummary;
+use crate::sim::validation::PAPER_CLEARANCES_MM;
 
 /// The studies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -73,9 +75,6 @@ struct CaseResult {
     wall_time_s: f64,
 }
 
-/// The paper's clearances of sections 9 and 10, in mm.
-const CLEARANCES_MM: [f64; 4] = [0.127, 0.1905, 0.254, 0.381];
-
 fn cases(name: StudyName, config: &MachineConfig) -> Vec<Case> {
     let sfd = |c: f64, inertia: bool| Case {
         label: format!("sfd-{c}mm{}", if inertia { "" } else { "-no-inertia" }),
@@ -84,7 +83,7 @@ fn cases(name: StudyName, config: &MachineConfig) -> Vec<Case> {
         fluid_inertia: inertia,
     };
     let plain = |support: SupportKind| Case {
-        label: support_name(support).to_string(),
+        label: support.name().to_string(),
         support,
         sfd_clearance_mm: None,
         fluid_inertia: false,
@@ -102,25 +101,18 @@ fn cases(name: StudyName, config: &MachineConfig) -> Vec<Case> {
             ]
         }
         StudyName::Clearance => std::iter::once(plain(SupportKind::Soft))
-            .chain(CLEARANCES_MM.iter().map(|&c| sfd(c, true)))
+            .chain(PAPER_CLEARANCES_MM.iter().map(|&c| sfd(c, true)))
             .collect(),
         StudyName::Inertia => std::iter::once(plain(SupportKind::Soft))
-            .chain(CLEARANCES_MM.iter().map(|&c| sfd(c, true)))
-            .chain(CLEARANCES_MM.iter().map(|&c| sfd(c, false)))
+            .chain(PAPER_CLEARANCES_MM.iter().map(|&c| sfd(c, true)))
+            .chain(PAPER_CLEARANCES_MM.iter().map(|&c| sfd(c, false)))
             .collect(),
     }
 }
 
 /// Runs `touchdown study`.
 pub fn run(args: &StudyArgs) -> Result<(), CliError> {
-    let config = MachineConfig::load_or_paper(args.config.as_deref())?;
-    let mut drop = config.drop.clone().ok_or(CliError::Usage {
-        option: "--config",
-        reason: "the file has no [drop] section".into(),
-    })?;
-    if let Some(t) = args.duration_s {
-        drop.duration_s = positive_duration(t)?;
-    }
+    let (config, drop) = drops_of(args.config.as_deref(), args.duration_s)?;
     let cases = cases(args.name, &config);
     if cases.iter().any(|c| c.support == SupportKind::Sfd) && config.sfd.is_none() {
         return Err(CliError::Usage {
@@ -128,6 +120,10 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
             reason: "this study needs an [sfd] section".into(),
         });
     }
+    let case_configs = cases
+        .iter()
+        .map(|c| case_config(&config, c))
+        .collect::<Result<Vec<_>, _>>()?;
     let jobs = job_count(args.jobs, cases.len());
     let study = format!("{:?}", args.name).to_lowercase();
     let out = args
@@ -149,8 +145,9 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
         bar
     });
     let done_us = AtomicU64::new(0);
-    let results = in_parallel(&cases, jobs, |case| {
-        run_case(&config, &drop, case, &out, |dt_us| {
+    let indices: Vec<usize> = (0..cases.len()).collect();
+    let results = in_parallel(&indices, jobs, |&i| {
+        run_case(&case_configs[i], &cases[i], &out, |dt_us| {
             let now = done_us.fetch_add(dt_us, Ordering::Relaxed) + dt_us;
             if let Some(bar) = &progress {
                 bar.set_position(now / 1000);
@@ -165,15 +162,17 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
         match r {
             Some(Ok(r)) => done.push(r),
             Some(Err(e)) => {
-                return Err(CliError::Usage {
-                    option: "study",
-                    reason: format!("case {}: {e}", case.label),
+                return Err(CliError::Case {
+                    command: "study",
+                    case: case.label.clone(),
+                    reason: e.to_string(),
                 });
             }
             None => {
-                return Err(CliError::Usage {
-                    option: "study",
-                    reason: format!("case {} did not run", case.label),
+                return Err(CliError::Case {
+                    command: "study",
+                    case: case.label.clone(),
+                    reason: "did not run".into(),
                 });
             }
         }
@@ -237,23 +236,34 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
     print_stdout(&t)
 }
 
+/// `config` with the case's support and clearance, validated.
+fn case_config(config: &MachineConfig, case: &Case) -> Result<MachineConfig, CliError> {
+    let origin = format!("case {}", case.label);
+    let mut overrides = vec![Override::new(&origin, "drop.support", &case.support)?];
+    if let Some(c) = case.sfd_clearance_mm {
+        overrides.push(Override::new(
+            &origin,
+            "sfd.radial_clearance_m",
+            &(c * 1e-3),
+        )?);
+    }
+    Ok(config.overridden(&overrides)?)
+}
+
 fn run_case(
     config: &MachineConfig,
-    drop: &crate::config::DropConfig,
     case: &Case,
     out: &Path,
     mut progress_us: impl FnMut(u64),
 ) -> Result<CaseResult, CliError> {
-    let mut config = config.clone();
-    let mut options = drop.clone();
-    options.support = case.support;
-    if let (Some(c), Some(sfd)) = (case.sfd_clearance_mm, config.sfd.as_mut()) {
-        sfd.radial_clearance_m = c * 1e-3;
-    }
+    let options = config.drop.clone().ok_or(CliError::Usage {
+        option: "--config",
+        reason: "the file has no [drop] section".into(),
+    })?;
     let log = out.join(format!("{}.mcap", case.label));
     let mut last_us = 0u64;
     let (summary, wall_time_s) = run_logged(
-        &config,
+        config,
         &options,
         case.fluid_inertia,
         crate::sim::offline::DropModel::HighFidelity,

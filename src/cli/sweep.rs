@@ -225,7 +225,7 @@ fn run_local(args: &RunArgs) -> Result<(), CliError> {
             }
             None => eprintln!("{line}"),
         }
-        Ok(())
+        Ok::<(), CliError>(())
     });
     if let Some(bar) = progress {
         bar.finish_and_clear();

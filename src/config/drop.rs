@@ -16,6 +16,17 @@ pub enum SupportKind {
     Sfd,
 }
 
+impl SupportKind {
+    /// Its name in the configuration, tables and logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            SupportKind::Fixed => "fixed",
+            SupportKind::Soft => "soft",
+            SupportKind::Sfd => "sfd",
+        }
+    }
+}
+
 /// How the high-fidelity drop moves its balls.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]

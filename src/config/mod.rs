@@ -8,6 +8,8 @@
 mod amb;
 mod bearing;
 mod drop;
+pub mod overrides;
+pub mod path;
 mod rotor;
 mod rt;
 mod sfd;
@@ -18,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use amb::AmbConfig;
+pub use amb::{AmbConfig, AmbParams};
 pub use bearing::{AuxiliaryBearingConfig, BallBearingConfig, ThermalConfig};
 pub use drop::{BallDynamics, DropConfig, SupportKind};
 pub use rotor::{

@@ -1,21 +1,22 @@
 //! The emulated machine as the solver thread runs it: the reduced model, the scenario's
-//! timeline, controller commands, and the records that go out (state sample, events, thermal
-//! samples). No threads, clocks or I/O here: [`Emulator::step`] is called by the fixed-step
-//! loop, and what leaves goes through the [`Outbox`] the caller provides.
+//! timeline, controller commands, and the records that go out ([`record`]: state sample,
+//! events, thermal samples). No threads, clocks or I/O here: [`Emulator::step`] is called by
+//! the fixed-step loop of [`crate::runtime`], and what leaves goes through the [`Outbox`] the
+//! caller provides.
 
-pub mod fatigue;
-pub mod run;
+pub mod record;
+pub mod verdict;
 
 use serde::Serialize;
 
-pub use crate::can::ShutdownReason;
+use crate::can::ShutdownReason;
 use crate::config::{HookQuantity, MachineConfig, TestHooks};
+use crate::emulator::record::{Event, EventKind, StateSample, ThermalSample, flags};
 use crate::model::thermal::BALLS;
-use crate::rt::sample::{Event, EventKind, StateSample, ThermalSample, flags};
 use crate::scenario::{self, Scenario};
-use crate::sim::drop::{BearingSample, DropEvent, DropSample, WhirlTracker};
 use crate::sim::reduced::{BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel, State};
 use crate::sim::reduced_fatigue::FatigueSample;
+use crate::sim::trace::{BearingSample, DropEvent, DropSample, WhirlTracker};
 
 /// One step as the inner-race fatigue count sees it: the touchdown it belongs to (numbered
 /// from 0 in the run), if one is open, and the bearings' loads.
@@ -171,8 +172,13 @@ pub struct Emulator {
     hooks: TestHooks,
 }
 
-/// Errors of the emulator.
-pub type EmulatorError = ReducedError;
+/// Errors of the emulator: its real-time model could not be built, or stopped the run.
+#[derive(Debug, thiserror::Error)]
+pub enum EmulatorError {
+    /// The reduced model (its message names the quantity, the body and the time).
+    #[error(transparent)]
+    Model(#[from] ReducedError),
+}
 
 impl Emulator {
     /// The machine of `config` levitated at the scenario's initial speed (the drive holding it),
@@ -183,7 +189,7 @@ impl Emulator {
         let speed_rpm = scenario
             .initial_speed_rpm
             .unwrap_or(config.rotor.drop_speed_rpm);
-        let speed_rad_s = speed_rpm * std::f64::consts::PI / 30.0;
+        let speed_rad_s = crate::model::rpm_to_rad_s(speed_rpm);
         let state = model.levitated(speed_rad_s)?;
         let steps = (scenario.duration_s / options.step_s).round() as u64;
         let loss = scenario.power_loss_s().unwrap_or(0.0);
@@ -227,7 +233,7 @@ impl Emulator {
                 8 + scenario
                     .events
                     .iter()
-                    .filter(|e| e.kind == scenario::EventKind::PowerLoss)
+                    .filter(|e| e.kind == scenario::Injection::PowerLoss)
                     .count(),
             ),
             touchdowns: 0,
@@ -349,12 +355,12 @@ impl Emulator {
             }
             self.next_event += 1;
             let command = match e.kind {
-                scenario::EventKind::PowerLoss => Command::Mains(false),
-                scenario::EventKind::PowerRestore => Command::Mains(true),
-                scenario::EventKind::AmplifierTrip => Command::Amplifiers(false),
-                scenario::EventKind::AmplifierReset => Command::Amplifiers(true),
-                scenario::EventKind::SpinTo => {
-                    Command::Drive(e.speed_rpm.map(|rpm| rpm * std::f64::consts::PI / 30.0))
+                scenario::Injection::PowerLoss => Command::Mains(false),
+                scenario::Injection::PowerRestore => Command::Mains(true),
+                scenario::Injection::AmplifierTrip => Command::Amplifiers(false),
+                scenario::Injection::AmplifierReset => Command::Amplifiers(true),
+                scenario::Injection::SpinTo => {
+                    Command::Drive(e.speed_rpm.map(crate::model::rpm_to_rad_s))
                 }
                 _ => {
                     self.inject(&e, outbox);
@@ -371,7 +377,7 @@ impl Emulator {
         {
             let bearing = e.body().and_then(|b| b.bearing());
             self.halt(EventKind::ModelFault, bearing, None, outbox);
-            return Err(e);
+            return Err(e.into());
         }
         if self.state.thermal_steps == 0 {
             let mut t = ThermalSample {
@@ -514,12 +520,12 @@ impl Emulator {
         let until_s = e.at_s + e.duration_s.unwrap_or(0.0);
         let inj = &mut self.injections;
         let (kind, value) = match e.kind {
-            scenario::EventKind::SensorStuck => {
+            scenario::Injection::SensorStuck => {
                 inj.sensor = SensorMode::Stuck(self.sample.sensor_xy_m);
                 inj.sensor_until_s = until_s;
                 (EventKind::SensorStuck, None)
             }
-            scenario::EventKind::SensorNoise => {
+            scenario::Injection::SensorNoise => {
                 let amplitude_um = e.amplitude_um.unwrap_or(0.0);
                 inj.sensor = SensorMode::Noisy {
                     amplitude_m: amplitude_um * 1e-6,
@@ -527,12 +533,12 @@ impl Emulator {
                 inj.sensor_until_s = until_s;
                 (EventKind::SensorNoise, Some(amplitude_um))
             }
-            scenario::EventKind::CanSilence => {
+            scenario::Injection::CanSilence => {
                 inj.can_silent_until_s = Some(until_s);
                 self.can_silence_s.get_or_insert(t);
                 (EventKind::CanSilence, None)
             }
-            scenario::EventKind::HeartbeatLoss => {
+            scenario::Injection::HeartbeatLoss => {
                 inj.heartbeat_dropped_until_s = Some(until_s);
                 (EventKind::HeartbeatLoss, None)
             }

@@ -8,7 +8,7 @@ use serde::Deserialize;
 use super::LogError;
 use super::run_log::{TOPIC_CAN_RX, TOPIC_CAN_TX};
 use crate::can::Frame;
-use crate::rt::sample::{CanDirection, CanRecord};
+use crate::can::record::{CanDirection, CanRecord};
 
 /// A `touchdown.CanFrame` message as the log stores it.
 #[derive(Deserialize)]

@@ -31,8 +31,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::can::record::{CanDirection, CanRecord};
 use crate::can::{Frame, MessageKind, Protocol};
-use crate::rt::sample::{CanDirection, CanRecord};
 
 /// The suffix of the interface label of the frames the emulator received.
 pub const RX_SUFFIX: &str = "-rx";

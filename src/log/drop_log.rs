@@ -10,8 +10,8 @@ use serde_json::json;
 
 use super::{CHUNK_SIZE_BYTES, LogError};
 use crate::config::{BallDynamics, DropConfig, MachineConfig};
-use crate::sim::drop::{DropEvent, DropSample, DropSummary};
 use crate::sim::offline::DropModel;
+use crate::sim::trace::{DropEvent, DropSample, DropSummary};
 
 /// Topic of the rotor's spin and journal orbits.
 pub const TOPIC_ROTOR: &str = "/rotor/state";

@@ -21,10 +21,10 @@ use crossbeam_channel::{Receiver, TryRecvError};
 use serde::Serialize;
 
 use super::{CHUNK_SIZE_BYTES, LogError};
-use crate::rt::sample::{
-    BEARINGS, CanDirection, CanRecord, Event, EventKind, LogRecord, StateSample, StepTiming,
-    ThermalSample, flags,
-};
+use crate::can::record::{CanDirection, CanRecord};
+use crate::emulator::record::{Event, EventKind, LogRecord, StateSample, ThermalSample, flags};
+use crate::rt::timing::StepTiming;
+use crate::sim::reduced::BEARINGS;
 
 /// Topic of the rotor: spin, journal orbits, magnetic bearings, bus and flags.
 pub const TOPIC_ROTOR: &str = "/rotor/state";

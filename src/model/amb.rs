@@ -10,37 +10,9 @@
 //! The DC bus holds its voltage while power is good and discharges with a time constant after
 //! power is lost. All state is explicit and the step is allocation-free.
 
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-/// Constants of one radial bearing (both axes alike).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct AmbParams {
-    /// Current gain k_i.
-    pub current_gain_n_a: f64,
-    /// Negative stiffness k_x.
-    pub negative_stiffness_n_m: f64,
-    /// Coil inductance L.
-    pub coil_inductance_h: f64,
-    /// Coil resistance R.
-    pub coil_resistance_ohm: f64,
-    /// Bandwidth of the amplifier's current loop (a first-order lag 1/(2πf)).
-    pub current_bandwidth_hz: f64,
-    /// Largest control current.
-    pub max_current_a: f64,
-    /// Proportional gain of the position loop (A/m).
-    pub kp_a_m: f64,
-    /// Derivative gain (A·s/m).
-    pub kd_a_s_m: f64,
-    /// Integral gain (A/(m·s)).
-    pub ki_a_m_s: f64,
-    /// Nominal bus voltage.
-    pub bus_voltage_v: f64,
-    /// Discharge time constant of the bus after power loss.
-    pub bus_time_constant_s: f64,
-    /// Below this voltage power-good drops and the amplifiers cannot drive.
-    pub bus_undervoltage_v: f64,
-}
+use crate::config::AmbParams;
 
 /// The bus, shared by the amplifiers of all bearings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -155,7 +155,7 @@ impl DragTorque {
     /// Viscous torque T_dv (eq. 30-31): 1e-7 f₀ (ν₀ n)^(2/3) d_m³ N·mm for ν₀ n > 2000, else
     /// 160e-7 f₀ d_m³ (n in rpm, d_m in mm).
     pub fn viscous_n_m(&self, speed_rad_s: f64) -> f64 {
-        let n_rpm = speed_rad_s.abs() * 30.0 / PI;
+        let n_rpm = super::rad_s_to_rpm(speed_rad_s.abs());
         let dm_mm = self.pitch_diameter_m * 1000.0;
         let vn = self.viscosity_cst * n_rpm;
         let t_n_mm = if vn > 2000.0 {
@@ -341,7 +341,7 @@ impl BallBearing {
     /// force balance, by damped Newton iteration from `guess`. Used by the reduced model and by
     /// tests of load sharing. Returns the ball and its contact.
     pub fn equilibrium_ball(&self, races: &Races, j: usize, guess: Ball) -> (Ball, BallContact) {
-        self.equilibrium_ball_within(races, j, guess, 1e-10, 400)
+        self.balance_ball(races, j, at_rest(guess), 1e-10, 400)
     }
 
     /// Ball j's contact forces and centrifugal force (radial, axial), with its contact.
@@ -351,28 +351,10 @@ impl BallBearing {
         ([a[0] * self.ball_mass_kg, a[1] * self.ball_mass_kg], c)
     }
 
-    /// [`equilibrium_ball`](Self::equilibrium_ball) to a residual force below
-    /// `relative_tolerance` times the larger contact load, in at most `iterations` Newton
-    /// steps.
-    pub fn equilibrium_ball_within(
-        &self,
-        races: &Races,
-        j: usize,
-        guess: Ball,
-        relative_tolerance: f64,
-        iterations: usize,
-    ) -> (Ball, BallContact) {
-        let at_rest = Ball {
-            radial_v_m_s: 0.0,
-            axial_v_m_s: 0.0,
-            ..guess
-        };
-        self.balance_ball(races, j, at_rest, relative_tolerance, iterations)
-    }
-
     /// Ball j moved from `guess`, at `guess`'s velocity, to where its contacts (damping
-    /// included) and centrifugal force balance: the Newton iteration of
-    /// [`equilibrium_ball_within`](Self::equilibrium_ball_within).
+    /// included) and centrifugal force balance, to a residual force below `relative_tolerance`
+    /// times the larger contact load in at most `iterations` Newton steps (from a guess at
+    /// rest: [`equilibrium_ball`](Self::equilibrium_ball)).
     fn balance_ball(
         &self,
         races: &Races,
@@ -447,7 +429,7 @@ impl BallBearing {
 
     /// A massless ball that moves with the races: at the velocity with which its elastic balance
     /// moves as the races and the cage do (the races held still, its contacts' elastic loads
-    /// balance its centrifugal force, [`equilibrium_ball_within`](Self::equilibrium_ball_within);
+    /// balance its centrifugal force, [`equilibrium_ball`](Self::equilibrium_ball);
     /// implicit function theorem, ḃ = −J⁻¹ ∂R/∂t with J = ∂R/∂b; least squares where one contact
     /// alone fixes the ball, J of rank one), and displaced from that balance until its contacts'
     /// damping at their rates along that motion balances too. A massless ball carries no net
@@ -469,7 +451,7 @@ impl BallBearing {
             ..*races
         };
         let (ball, _) =
-            self.equilibrium_ball_within(&still, j, guess, relative_tolerance, iterations);
+            self.balance_ball(&still, j, at_rest(guess), relative_tolerance, iterations);
         let residual = |r: &Races, b: &Ball| self.net_force_on_ball_n(r, j, b).0;
         let h = 1e-9;
         let f = residual(&still, &ball);
@@ -850,5 +832,14 @@ impl BallLoadTable {
         let i = x as usize;
         let f = x - i as f64;
         row[i] + (row[i + 1] - row[i]) * f
+    }
+}
+
+/// `ball` where it is, at rest relative to the housing.
+fn at_rest(ball: Ball) -> Ball {
+    Ball {
+        radial_v_m_s: 0.0,
+        axial_v_m_s: 0.0,
+        ..ball
     }
 }

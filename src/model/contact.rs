@@ -11,6 +11,9 @@ const HARRIS_STEEL_REDUCED_MODULUS_N_MM2: f64 = 2.075e5 / (1.0 - 0.3 * 0.3);
 /// (Harris & Kotzalas §6, after Palmgren).
 const PALMGREN_LINE_MM: f64 = 3.84e-5;
 
+/// Exponent of the rotor–inner-race line contact, Q = K δ^(10/9) (eq. 36; Palmgren's δ ∝ Q^0.9).
+pub const LINE_EXPONENT: f64 = 10.0 / 9.0;
+
 /// Complete elliptic integrals K(m) and E(m) of parameter m = e² by the arithmetic-geometric
 /// mean (Abramowitz & Stegun 17.6).
 pub fn elliptic_ke(m: f64) -> (f64, f64) {

@@ -17,10 +17,10 @@ use serde::Serialize;
 use tokio::time::Instant;
 
 use crate::can::Frame;
+use crate::can::record::{CanDirection, CanRecord};
 use crate::can::transport::{Link, Transport};
 use crate::log::LogError;
 use crate::log::can_frames::read_can_records;
-use crate::rt::sample::{CanDirection, CanRecord};
 
 /// How often a wait checks for a stop request.
 const STOP_POLL: Duration = Duration::from_millis(20);

@@ -13,11 +13,11 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::config::{MachineConfig, Source};
+use crate::emulator::record::{Event, ThermalSample};
 use crate::emulator::{Command, Emulator, Outbox};
 use crate::log::LogError;
 use crate::log::read::{RawMessage, metadata, read_raw_topics};
 use crate::log::run_log::{TOPIC_COMMANDS, TOPIC_CONTACT, TOPIC_ROTOR, TOPIC_SFD, state_messages};
-use crate::rt::sample::{Event, ThermalSample};
 use crate::scenario::Scenario;
 
 /// Why a log cannot be verified.

@@ -8,8 +8,9 @@ use std::time::Duration;
 use serde::Serialize;
 
 use super::controller::{DropRecord, Feedback, Outgoing, Supervisor, SupervisorState};
-use crate::can::bridge::{FrameCounters, LinkFigures, POLL_PERIOD, drain};
+use crate::can::counters::{FrameCounters, LinkFigures};
 use crate::can::transport::{Link, Transport};
+use crate::can::transport::{POLL_PERIOD, drain};
 use crate::can::{
     CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState, EmuState, Frame, Message,
     MessageKind, Protocol,

@@ -119,6 +119,18 @@ pub fn disable_transparent_huge_pages() -> bool {
     unsafe { libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0) == 0 }
 }
 
+/// Moves the calling thread to `SCHED_BATCH`: the scheduler treats it as CPU-bound and does not
+/// let its wake-ups preempt other threads, while it keeps its fair share of the CPU. For work
+/// that may lag behind without harm (the fatigue count, which turns CPU-bound at the first
+/// contact), so that it does not delay the threads whose timing a run judges (the CAN bridge
+/// and the controller) where they run without `SCHED_FIFO`. Allowed without privileges;
+/// returns whether the kernel accepted it.
+pub fn run_in_background() -> bool {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` outlives the call; the thread is the caller's own.
+    unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_BATCH, &param) == 0 }
+}
+
 /// Touches [`PREFAULT_STACK_BYTES`] of the calling thread's stack, so that its pages are mapped
 /// (and, after `mlockall`, locked) before the loop starts instead of faulting in it.
 #[inline(never)]
@@ -211,6 +223,26 @@ mod tests {
         assert!(matches!(report.mlock, Outcome::NotRequested));
         assert!(matches!(report.affinity, Outcome::NotRequested));
         assert!(report.warnings().is_empty());
+    }
+
+    /// A background thread runs SCHED_BATCH, with or without privileges.
+    #[test]
+    fn background_threads_are_batch() {
+        let (accepted, policy) = std::thread::spawn(|| {
+            let accepted = run_in_background();
+            let mut param = libc::sched_param { sched_priority: 0 };
+            let mut policy = 0;
+            // SAFETY: both out-pointers outlive the call.
+            let code = unsafe {
+                libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param)
+            };
+            assert_eq!(code, 0);
+            (accepted, policy)
+        })
+        .join()
+        .expect("the thread runs");
+        assert!(accepted);
+        assert_eq!(policy, libc::SCHED_BATCH);
     }
 
     /// As root SCHED_FIFO is granted; otherwise the OS refuses with EPERM and the report says so.

@@ -100,3 +100,20 @@ impl Histogram {
         }
     }
 }
+
+/// Timing of one solver step (nanoseconds of the loop's clock).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct StepTiming {
+    /// Step index.
+    pub step: u64,
+    /// The step's absolute deadline.
+    pub deadline_ns: u64,
+    /// Wake-up minus deadline.
+    pub lateness_ns: u64,
+    /// Time spent in the step.
+    pub compute_ns: u64,
+    /// Time since the previous wake-up (0 for the first step).
+    pub period_ns: u64,
+    /// Overruns counted so far.
+    pub overruns: u64,
+}

@@ -7,3 +7,5 @@ pub mod modal;
 pub mod offline;
 pub mod reduced;
 pub mod reduced_fatigue;
+pub mod trace;
+pub mod validation;

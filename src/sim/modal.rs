@@ -7,6 +7,7 @@ use nalgebra::DMatrix;
 use serde::Serialize;
 
 use crate::model::rotor::{Dof, LinearSupports, Rotor, dof};
+use crate::model::{rad_s_to_rpm, rpm_to_rad_s};
 
 /// Eigenvalues with a damped frequency below this are rigid-body or overdamped, not modes.
 const MIN_FREQUENCY_RAD_S: f64 = 1e-2;
@@ -35,7 +36,8 @@ pub enum Whirl {
     Forward,
     /// Orbits turn against the spin.
     Backward,
-    /// Straight-line orbits (e.g. a degenerate pair at standstill).
+    /// Straight-line orbits, and every mode at standstill (where a degenerate pair's orbits
+    /// are any combination of the two).
     Planar,
 }
 
@@ -81,16 +83,6 @@ pub struct ModalModel {
     minv_g: DMatrix<f64>,
     /// (x, y) DOF pairs whose orbits decide the whirl direction.
     orbit_dofs: Vec<(usize, usize)>,
-}
-
-/// Converts rpm to rad/s.
-pub fn rpm_to_rad_s(rpm: f64) -> f64 {
-    rpm * std::f64::consts::PI / 30.0
-}
-
-/// Converts rad/s to rpm.
-pub fn rad_s_to_rpm(rad_s: f64) -> f64 {
-    rad_s * 30.0 / std::f64::consts::PI
 }
 
 impl ModalModel {
@@ -159,7 +151,11 @@ impl ModalModel {
                     total += x.re * x.re + x.im * x.im + y.re * y.re + y.im * y.im;
                 }
                 let whirl_measure = if total > 0.0 { signed / total } else { 0.0 };
-                let whirl = if whirl_measure > PLANAR_WHIRL {
+                // At standstill nothing tells the two orbits of a degenerate pair apart: the
+                // solver's choice of eigenvectors, not the rotor, would set their direction.
+                let whirl = if speed_rad_s == 0.0 {
+                    Whirl::Planar
+                } else if whirl_measure > PLANAR_WHIRL {
                     Whirl::Forward
                 } else if whirl_measure < -PLANAR_WHIRL {
                     Whirl::Backward

@@ -33,29 +33,20 @@ use std::f64::consts::TAU;
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::config::AmbParams;
 use crate::config::{MachineConfig, SupportKind};
-use crate::model::amb::{AmbParams, AxisInput, AxisState, Bus};
+use crate::model::amb::{AxisInput, AxisState, Bus};
 use crate::model::ball_bearing::{BallBearing, BallSetSample, BallSetTable, DragTorque};
-use crate::model::contact::{Stribeck, hertz_force_n, line_contact_stiffness};
+use crate::model::contact::{LINE_EXPONENT, Stribeck, hertz_force_n, line_contact_stiffness};
 use crate::model::rotor::reduced::{ReducedRotor, ReductionError};
 use crate::model::rotor::{Dof, Rotor, dof};
-use crate::model::sfd::{FilmCoefficients, SfdError, SfdTable};
+use crate::model::sfd::{FilmCoefficients, MAX_FILM_ECCENTRICITY, SfdError, SfdTable};
 use crate::model::thermal::{BALLS, HeatSources, LUMPS, ThermalNetwork};
-use crate::sim::drop::{
-    BearingSample, DropEvent, DropSample, DropSummary, ENERGY_TERMS, EnergyTerms, WhirlTracker,
-    levitated_full_state, thermal_network,
-};
-use crate::sim::reduced_fatigue::{FatigueSample, ReducedFatigue};
+use crate::sim::drop::thermal_network;
+use crate::sim::trace::{DropSample, ENERGY_TERMS, EnergyTerms};
 
 /// Bearings of each kind the reduced model has (the paper's machine: two of each).
 pub const BEARINGS: usize = 2;
-
-/// Exponent of the line contact (eq. 36).
-const LINE_EXPONENT: f64 = 10.0 / 9.0;
-
-/// Largest film eccentricity ratio the table is evaluated at; the housing contact carries the
-/// outer race beyond (as in the high-fidelity drop).
-const MAX_FILM_ECCENTRICITY: f64 = 0.95;
 
 /// ω_max·h of the free rotor's RK4 substep (RK4 is stable to 2.78).
 const FREE_STABILITY_PRODUCT: f64 = 2.0;
@@ -64,7 +55,7 @@ const FREE_STABILITY_PRODUCT: f64 = 2.0;
 /// within RK4's stability limit of 2√2, about 3 substeps a cycle. The ringing an impact leaves
 /// in the race is damped by RK4 rather than resolved (the first impacts' peak force 7% low);
 /// the whirl is carried: on the soft support a substep a quarter as long moves the medians of
-/// eight drops by under 2% (tests/reduced_drop.rs).
+/// eight drops by under 2% (tests/physics/reduced_drop.rs).
 const INNER_STABILITY_PRODUCT: f64 = 2.0;
 
 /// Errors of building the reduced model.
@@ -87,17 +78,6 @@ pub enum ReducedError {
     /// A matrix is singular.
     #[error("the reduced rotor's {0} matrix is singular")]
     Singular(&'static str),
-    /// The inner-race fatigue count could not be set up.
-    #[error("inner-race fatigue count: {0}")]
-    FatigueSetup(#[from] crate::sim::reduced_fatigue::ReducedFatigueError),
-    /// The inner-race fatigue count refused a sample.
-    #[error("inner-race fatigue count at t = {time_s:.6} s: {cause}")]
-    Fatigue {
-        /// Simulated time.
-        time_s: f64,
-        /// What the fatigue model said.
-        cause: crate::model::fatigue::FatigueError,
-    },
     /// The damper table could not be built.
     #[error("squeeze film damper table: {0}")]
     Sfd(#[from] SfdError),
@@ -1632,72 +1612,6 @@ fn highest_frequency_rad_s(m: &DMatrix<f64>, k: &DMatrix<f64>) -> Result<f64, Re
     Ok(top.sqrt())
 }
 
-/// The high-fidelity drop's case run through the reduced model: the same machine, support and
-/// start (the levitated rotor released at power loss, bearings unpowered), judged by the same
-/// [`WhirlTracker`] on every step.
-pub fn drop_summary(
-    config: &MachineConfig,
-    drop: &crate::config::DropConfig,
-) -> Result<(DropSummary, ReducedRun), ReducedError> {
-    drop_summary_with(config, drop, |_, _| true)
-}
-
-/// [`drop_summary`], handing every step's sample and events to `on_sample`, which stops the
-/// drop by returning `false` (the reduced model's trace of the drop, logged as the
-/// high-fidelity one's is).
-pub fn drop_summary_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
-    config: &MachineConfig,
-    drop: &crate::config::DropConfig,
-    mut on_sample: F,
-) -> Result<(DropSummary, ReducedRun), ReducedError> {
-    let mut options = Options::from_config(config);
-    options.support = drop.support;
-    let mut model = ReducedModel::new(config, &options)?;
-    let rotor = Rotor::from_config(&config.rotor);
-    let (q, qd) = levitated_full_state(config, drop, &rotor)
-        .map_err(|_| ReducedError::Singular("levitated rotor's stiffness"))?;
-    let mut state = model.from_full(
-        &rotor.mass,
-        &q,
-        &qd,
-        config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0,
-    );
-    let inputs = Inputs::UNPOWERED;
-    let steps = (drop.duration_s / model.step_s()).round() as u64;
-    let mut tracker = WhirlTracker::new(
-        BEARINGS,
-        drop.duration_s * (1.0 - drop.whirl_window_fraction),
-    );
-    let mut sample = DropSample {
-        bearings: vec![BearingSample::default(); BEARINGS],
-        ..DropSample::default()
-    };
-    let mut events = Vec::with_capacity(8);
-    let mut out = Outputs::default();
-    let mut run = ReducedRun::default();
-    let mut fatigue = ReducedFatigue::new(config)?;
-    for _ in 0..steps {
-        model.step(&mut state, &inputs, &mut out)?;
-        run.steps += 1;
-        run.substeps += u64::from(out.substeps);
-        model.observe_trace(&state, &out, &mut sample);
-        events.clear();
-        tracker.push(&sample, &mut events);
-        fatigue
-            .push(&FatigueSample::of(&state, &out))
-            .map_err(|cause| ReducedError::Fatigue {
-                time_s: state.time_s,
-                cause,
-            })?;
-        if !on_sample(&sample, &events) {
-            break;
-        }
-    }
-    let mut summary = tracker.finish(&sample, run.steps);
-    summary.set_fatigue(fatigue.summaries().into());
-    Ok((summary, run))
-}
-
 /// The fastest the inner race turns in a drop: rolling without slip on the journal at the drop
 /// speed (the range of the speed-dependent tables).
 pub fn top_inner_speed_rad_s(
@@ -1705,18 +1619,9 @@ pub fn top_inner_speed_rad_s(
     ab: &crate::config::AuxiliaryBearingConfig,
     bearing: &BallBearing,
 ) -> f64 {
-    config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0
+    crate::model::rpm_to_rad_s(config.rotor.drop_speed_rpm)
         * (ab.bearing.bore_diameter_m / 2.0 - ab.radial_clearance_m)
         / bearing.bore_radius_m
-}
-
-/// Counts of a reduced run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct ReducedRun {
-    /// Steps.
-    pub steps: u64,
-    /// Substeps over all steps.
-    pub substeps: u64,
 }
 
 #[cfg(test)]

@@ -7,8 +7,8 @@ use super::SweepError;
 use super::plan::{Case, Sweep};
 use super::result::{CaseRecord, Provenance, mcap_file, temporary_path};
 use crate::log::drop_log::DropLog;
-use crate::sim::drop::DropSummary;
 use crate::sim::offline::{DropModel, run_drop};
+use crate::sim::trace::DropSummary;
 
 /// Runs the drop of `case` in `model`; with `mcap`, logs it there (written under a temporary
 /// name and renamed when finished). `on_progress` gets the simulated time as the drop

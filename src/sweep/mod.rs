@@ -3,7 +3,6 @@
 //!
 //! - [`plan`]: the sweep plan (`configs/sweeps/*.toml`), validated against the base machine
 //!   before anything runs, and expanded into its cases (a pure function of the plan).
-//! - [`path`]: the dotted parameter paths into a machine configuration.
 //! - [`result`]: one JSON result file per case, written atomically, and whether a case is
 //!   complete; the manifest of a sweep's output directory.
 //! - [`merge`]: the merged table (CSV and JSON) in case order, and the list of missing or
@@ -20,7 +19,6 @@
 
 pub mod exec;
 pub mod merge;
-pub mod path;
 pub mod plan;
 pub mod plots;
 pub mod result;

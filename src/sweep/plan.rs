@@ -46,7 +46,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::SweepError;
-use super::path::{ParamPath, Set};
+use crate::config::overrides::{self, Override, OverrideError};
+use crate::config::path::ParamPath;
 use crate::config::{ConfigError, MachineConfig, Source, parse_toml};
 use crate::rng::SplitMix64;
 use crate::sim::offline::DropModel;
@@ -239,90 +240,42 @@ pub struct Sweep {
     pub cases: Vec<Case>,
 }
 
-/// An assignment of the plan: where it comes from (`set`, `axes[1]`), the path, the value.
-struct Assignment<'a> {
-    origin: &'a str,
-    path: &'a ParamPath,
-    value: toml::Value,
-}
-
-/// The base configuration with assignments applied, deserialized and validated; on failure,
-/// the error naming the assignment that caused it.
+/// The base configuration with `overrides` applied, deserialized and validated
+/// ([`overrides::apply`]); on failure, the error naming the plan and the assignment to blame.
 fn resolve(
     plan: &Path,
     base: &toml::Value,
-    assignments: &[Assignment],
+    overrides: &[Override],
 ) -> Result<MachineConfig, SweepError> {
-    let mut tree = base.clone();
-    let mut added = Vec::new();
-    for a in assignments {
-        match a.path.set(&mut tree, a.value.clone()) {
-            Ok(Set::Added) => added.push(a),
-            Ok(Set::Replaced) => {}
-            Err(reason) => {
-                return Err(SweepError::UnknownPath {
-                    plan: plan.to_path_buf(),
-                    axis: a.origin.to_string(),
-                    path: a.path.to_string(),
-                    reason,
-                });
-            }
-        }
-    }
-    let blame = |key: &str| {
-        assignments
-            .iter()
-            .find(|a| key == a.path.as_str() || key.starts_with(&format!("{}.", a.path)))
-            .or(assignments.last())
-    };
-    let bad_value = |a: &Assignment, reason: String| SweepError::BadValue {
-        plan: plan.to_path_buf(),
-        axis: a.origin.to_string(),
-        path: a.path.to_string(),
-        value: a.value.to_string(),
-        reason,
-    };
-    let config: MachineConfig = match serde_path_to_error::deserialize(tree) {
-        Ok(c) => c,
-        Err(e) => {
-            let key = e.path().to_string();
-            let reason = e.inner().message().trim().to_string();
-            // A key the base did not have, rejected: the path names nothing in the schema.
-            if let Some(a) = added.first().filter(|_| reason.contains("unknown field")) {
-                return Err(SweepError::UnknownPath {
-                    plan: plan.to_path_buf(),
-                    axis: a.origin.to_string(),
-                    path: a.path.to_string(),
-                    reason,
-                });
-            }
-            let reason = if key.is_empty() || key == "." {
-                reason
-            } else {
-                format!("{key}: {reason}")
-            };
-            return Err(match blame(&key) {
-                Some(a) => bad_value(a, reason),
-                None => SweepError::Invalid {
-                    plan: plan.to_path_buf(),
-                    key: "base".into(),
-                    reason,
-                },
-            });
-        }
-    };
-    if let Err(e) = config.validate() {
-        let reason = format!("{}: {}", e.key, e.reason);
-        return Err(match blame(&e.key) {
-            Some(a) => bad_value(a, reason),
-            None => SweepError::Invalid {
-                plan: plan.to_path_buf(),
-                key: "base".into(),
-                reason,
-            },
-        });
-    }
-    Ok(config)
+    overrides::apply(base, overrides).map_err(|e| match e {
+        OverrideError::UnknownPath {
+            origin,
+            path,
+            reason,
+        } => SweepError::UnknownPath {
+            plan: plan.to_path_buf(),
+            axis: origin,
+            path,
+            reason,
+        },
+        OverrideError::BadValue {
+            origin,
+            path,
+            value,
+            reason,
+        } => SweepError::BadValue {
+            plan: plan.to_path_buf(),
+            axis: origin,
+            path,
+            value,
+            reason,
+        },
+        OverrideError::Base { reason } => SweepError::Invalid {
+            plan: plan.to_path_buf(),
+            key: "base".into(),
+            reason,
+        },
+    })
 }
 
 fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
@@ -524,18 +477,18 @@ impl Sweep {
         let mut paths: Vec<(String, String)> = Vec::new(); // (path, origin)
         let mut fixed_paths = Vec::new();
         for (key, value) in &fixed {
-            let p = ParamPath::parse(key).map_err(|r| invalid("set", r))?;
+            let p = ParamPath::parse(key).map_err(|r| invalid("set", r.to_string()))?;
             if has_datetime(value) {
                 return Err(invalid("set", format!("{key}: dates are not parameters")));
             }
             paths.push((key.clone(), "set".into()));
             fixed_paths.push((p, value.clone()));
         }
-        let fixed_assignments: Vec<Assignment> = fixed_paths
+        let fixed_assignments: Vec<Override> = fixed_paths
             .iter()
-            .map(|(p, v)| Assignment {
-                origin: "set",
-                path: p,
+            .map(|(p, v)| Override {
+                origin: "set".into(),
+                path: p.clone(),
                 value: v.clone(),
             })
             .collect();
@@ -547,7 +500,7 @@ impl Sweep {
         for a in &fixed_assignments {
             a.path
                 .set(&mut with_fixed, a.value.clone())
-                .map_err(|r| invalid("set", r))?;
+                .map_err(|r| invalid("set", r.to_string()))?;
         }
 
         // Axes.
@@ -562,7 +515,8 @@ impl Sweep {
         let mut random: Vec<(usize, f64, f64, Distribution)> = Vec::new();
         for (i, a) in file.axes.iter().enumerate() {
             let label = format!("axes[{i}]");
-            let p = ParamPath::parse(&a.path).map_err(|r| invalid(&format!("{label}.path"), r))?;
+            let p = ParamPath::parse(&a.path)
+                .map_err(|r| invalid(&format!("{label}.path"), r.to_string()))?;
             if let Some((_, origin)) = paths.iter().find(|(q, _)| q == &a.path) {
                 return Err(invalid(
                     &format!("{label}.path"),
@@ -623,9 +577,9 @@ impl Sweep {
                 resolve(
                     plan,
                     &with_fixed,
-                    &[Assignment {
-                        origin: &label,
-                        path: &p,
+                    &[Override {
+                        origin: label.clone(),
+                        path: p.clone(),
                         value: v.clone(),
                     }],
                 )?;
@@ -714,13 +668,13 @@ impl Sweep {
             for &(i, ..) in &random {
                 pick[i] = sample;
             }
-            let assignments: Vec<Assignment> = axis_paths
+            let assignments: Vec<Override> = axis_paths
                 .iter()
                 .zip(&axes)
                 .zip(&pick)
-                .map(|(((p, label), axis), &k)| Assignment {
-                    origin: label,
-                    path: p,
+                .map(|(((p, label), axis), &k)| Override {
+                    origin: label.clone(),
+                    path: p.clone(),
                     value: axis.values[k].clone(),
                 })
                 .collect();

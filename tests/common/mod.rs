@@ -1,8 +1,76 @@
-//! Helpers shared by the integration tests.
+//! Helpers shared by the integration test binaries (`physics`, `io`, `system`, `realtime`, and
+//! `vcan` with the `vcan-tests` feature), each of which includes this module.
 #![allow(dead_code)]
 
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::path::PathBuf;
 use std::process::Command;
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
+thread_local! {
+    /// Allocations made by this thread so far.
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+/// The system allocator, counting each thread's allocations (so tests running in parallel
+/// threads do not disturb each other's counts).
+struct CountingAllocator;
+
+fn count_allocation() {
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count_allocation();
+        // SAFETY: the caller's contract for `alloc` is passed on as is.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count_allocation();
+        // SAFETY: as above.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_allocation();
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
+
+/// Allocations this thread has made so far.
+pub fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// Holds the test binary to one test at a time while the guard lives: a real-time run (two
+/// emulators' SCHED_FIFO solver threads with their spin waits would take both cores of a
+/// 2-core machine from the controllers and bridges beside them, and overrun on each other's
+/// account), or a test on a shared vcan interface.
+pub fn serial() -> MutexGuard<'static, ()> {
+    static SERIAL: Mutex<()> = Mutex::new(());
+    SERIAL.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Fails the test unless the CAN interface `iface` exists: the `vcan` binary (feature
+/// `vcan-tests`) is built to run where vcan is, as on a host with `scripts/vcan-up.sh` or in the
+/// QEMU guest of `scripts/test-vcan.sh`.
+pub fn require_vcan(iface: &str) {
+    assert!(
+        std::path::Path::new("/sys/class/net").join(iface).exists(),
+        "{iface} is missing: the vcan tests need it (scripts/vcan-up.sh as root, or \
+         scripts/test-vcan.sh for a QEMU guest where the kernel has no CAN)"
+    );
+}
 
 /// What a run of the binary printed and returned.
 pub struct Output {
@@ -70,9 +138,9 @@ pub fn loopback_run_options(
     log: &std::path::Path,
     fault: touchdown::rig::controller::Fault,
     command_line: &str,
-) -> touchdown::emulator::run::RunOptions {
-    use touchdown::emulator::run::{CanBus, RunOptions};
+) -> touchdown::runtime::run::RunOptions {
     use touchdown::log::run_log::RunMeta;
+    use touchdown::runtime::run::{CanBus, RunOptions};
     RunOptions {
         virtual_time: false,
         log_path: log.to_path_buf(),

@@ -20,6 +20,10 @@ pub use table::{SfdTable, TableCheck};
 
 use crate::config::Invalid;
 
+/// Largest film eccentricity ratio the damper's film is evaluated at (FE solution and table
+/// alike); past it the housing contact carries the outer race.
+pub const MAX_FILM_ECCENTRICITY: f64 = 0.95;
+
 /// Everything the damper model can fail with.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SfdError {

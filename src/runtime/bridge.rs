@@ -1,0 +1,586 @@
+//! The CAN bridge between the solver thread and the controller under test: a tokio task on a
+//! [`Transport`].
+//!
+//! - Out: the solver hands it state samples through a bounded queue (`try_send`, never waited
+//!   on); the bridge polls that queue every millisecond and sends the feedback messages that are
+//!   due by simulated time: the position, power and touchdown messages with every sample, the
+//!   others at their DBC cycle time.
+//! - In: controller frames are decoded, checked (id, length, range, direction, rolling
+//!   counter) and turned into solver [`Command`]s; bad frames are counted and logged as events,
+//!   never fatal. The controller's heartbeat is timed in simulated time.
+//! - Every frame in and out goes to the run log (`/can/rx`, `/can/tx`) with both clocks.
+//! - A link that fails is reported and opened again with exponential backoff; the solver keeps
+//!   running meanwhile, and feedback that falls due while the link is down is not sent.
+
+use std::io;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use crossbeam_channel::{Receiver, Sender, TryRecvError};
+use serde::Serialize;
+
+use crate::can::counters::{FrameCounters, LinkFigures};
+use crate::can::record::{CanDirection, CanRecord};
+use crate::can::transport::{Link, POLL_PERIOD, Transport, drain};
+use crate::can::{
+    Bearing, CounterTracker, CtrlCmd, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos, EmuPower,
+    EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind, Protocol,
+};
+use crate::emulator::Command;
+use crate::emulator::record::{Event, EventKind, LogRecord, StateSample, flags};
+use crate::runtime::fatigue::FatigueUpdate;
+
+/// Tuning of the bridge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeSettings {
+    /// The controller's heartbeat counts as lost after this much simulated time without one.
+    pub heartbeat_timeout_s: f64,
+    /// First wait before reopening a failed link.
+    pub backoff_initial: Duration,
+    /// Longest wait between attempts.
+    pub backoff_max: Duration,
+    /// Ambient temperature, to send absolute ball temperatures.
+    pub ambient_c: f64,
+}
+
+impl Default for BridgeSettings {
+    fn default() -> Self {
+        BridgeSettings {
+            heartbeat_timeout_s: 0.3,
+            backoff_initial: Duration::from_millis(50),
+            backoff_max: Duration::from_secs(2),
+            ambient_c: 20.0,
+        }
+    }
+}
+
+/// The bridge's queues to and from the rest of the emulator.
+pub struct BridgeChannels {
+    /// State samples from the solver; closed when the run ends.
+    pub feedback: Receiver<StateSample>,
+    /// Commands to the solver.
+    pub commands: Sender<Command>,
+    /// Records for the run log, if there is one.
+    pub log: Option<Sender<LogRecord>>,
+    /// The solver's overrun count so far, for `EMU_HEARTBEAT`.
+    pub overruns: Arc<AtomicU64>,
+    /// The fatigue count's damage updates, for `EMU_AB_DAMAGE` and `EMU_AB_HEALTH`.
+    pub fatigue: Option<Receiver<FatigueUpdate>>,
+}
+
+/// The controller's heartbeat as the bridge saw it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct HeartbeatFigures {
+    /// Heartbeats received and used.
+    pub received: u64,
+    /// Heartbeats discarded by an injected heartbeat loss.
+    pub discarded: u64,
+    /// Longest gap between heartbeats outside injected losses, simulated time.
+    pub max_gap_ms: Option<f64>,
+    /// Times the heartbeat timed out.
+    pub timeouts: u32,
+}
+
+/// What the bridge did in a run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct BridgeReport {
+    /// The bus.
+    pub bus: String,
+    /// Frame counts.
+    pub frames: FrameCounters,
+    /// The controller's heartbeat.
+    pub heartbeat: HeartbeatFigures,
+    /// The link.
+    pub link: LinkFigures,
+    /// State samples taken from the solver.
+    pub feedback_samples: u64,
+    /// Samples whose feedback was not sent: link down, or an injected CAN silence.
+    pub feedback_samples_unsent: u64,
+    /// Samples the solver could not queue (the bridge fell behind; filled in by the run).
+    pub feedback_samples_dropped: u64,
+    /// Commands handed to the solver.
+    pub commands: u64,
+    /// Commands lost to a full queue.
+    pub commands_dropped: u64,
+    /// Log records lost to a full queue.
+    pub log_dropped: u64,
+}
+
+/// Simulated-time bookkeeping of a periodic message.
+#[derive(Debug, Clone, Copy)]
+struct Cadence {
+    kind: MessageKind,
+    period_s: f64,
+    last_s: Option<f64>,
+}
+
+impl Cadence {
+    fn due(&mut self, now_s: f64) -> bool {
+        // Half a millisecond early counts as on time: samples come at the feedback rate.
+        let due = self
+            .last_s
+            .is_none_or(|l| now_s - l >= self.period_s - 5e-4);
+        if due {
+            self.last_s = Some(now_s);
+        }
+        due
+    }
+}
+
+/// The bridge's state between frames.
+struct Bridge<'a> {
+    protocol: &'a Protocol,
+    settings: &'a BridgeSettings,
+    channels: &'a BridgeChannels,
+    report: BridgeReport,
+    tracker: CounterTracker,
+    tx_counters: [u8; MessageKind::ALL.len()],
+    slow: [Cadence; 4],
+    latest: Option<StateSample>,
+    /// The open touchdown's latest damage update, or a closed one's final damage until it is
+    /// sent (with the next feedback); `None` between touchdowns.
+    damage: Option<FatigueUpdate>,
+    /// Drops like the latest touchdown left to the bearing (`EMU_AB_HEALTH`).
+    drops_left: Option<f64>,
+    last_cmd: Option<CtrlCmd>,
+    /// When the last heartbeat arrived (for the timeout; injected losses included).
+    last_heartbeat_s: Option<f64>,
+    /// Where the next heartbeat gap is measured from (`None` during an injected loss).
+    gap_from_s: Option<f64>,
+    heartbeat_lost: bool,
+    pending: Vec<(MessageKind, Frame)>,
+}
+
+fn wall_time_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// The emulator's state as `EMU_HEARTBEAT` reports it.
+fn emu_state(s: &StateSample, heartbeat_lost: bool) -> EmuState {
+    let contact = s.flags & (flags::CONTACT_A | flags::CONTACT_B) != 0;
+    let supported = s.flags & flags::POWER_GOOD != 0
+        && s.flags & flags::AMPLIFIERS_ENABLED != 0
+        && s.flags & flags::LEVITATION_ENABLED != 0;
+    match (heartbeat_lost, contact, supported) {
+        _ if s.flags & flags::FAULT != 0 => EmuState::Fault,
+        (true, _, _) => EmuState::Fault,
+        _ if s.step == 0 => EmuState::Init,
+        (false, true, _) => EmuState::OnBearings,
+        (false, false, true) => EmuState::Levitated,
+        (false, false, false) => EmuState::Falling,
+    }
+}
+
+impl<'a> Bridge<'a> {
+    fn new(
+        protocol: &'a Protocol,
+        settings: &'a BridgeSettings,
+        channels: &'a BridgeChannels,
+    ) -> Self {
+        let period = |kind: MessageKind| Cadence {
+            kind,
+            period_s: f64::from(protocol.message(kind).cycle_time_ms.unwrap_or(100)) * 1e-3,
+            last_s: None,
+        };
+        Bridge {
+            protocol,
+            settings,
+            channels,
+            report: BridgeReport::default(),
+            tracker: CounterTracker::new(),
+            tx_counters: [0; MessageKind::ALL.len()],
+            slow: [
+                period(MessageKind::EmuSpeed),
+                period(MessageKind::EmuAbHealth),
+                period(MessageKind::EmuAbDamage),
+                period(MessageKind::EmuHeartbeat),
+            ],
+            latest: None,
+            damage: None,
+            drops_left: None,
+            last_cmd: None,
+            last_heartbeat_s: None,
+            gap_from_s: None,
+            heartbeat_lost: false,
+            pending: Vec::with_capacity(64),
+        }
+    }
+
+    fn now_s(&self) -> f64 {
+        self.latest.map_or(0.0, |s| s.sim_time_s)
+    }
+
+    fn log(&mut self, record: LogRecord) {
+        if let Some(tx) = &self.channels.log
+            && tx.try_send(record).is_err()
+        {
+            self.report.log_dropped += 1;
+        }
+    }
+
+    fn event(&mut self, kind: EventKind, value: Option<f64>) {
+        let e = Event {
+            sim_time_s: self.now_s(),
+            kind,
+            bearing: None,
+            value,
+        };
+        self.log(LogRecord::Event(e));
+    }
+
+    fn log_frame(&mut self, direction: CanDirection, frame: &Frame) {
+        let r = CanRecord {
+            direction,
+            wall_time_ns: wall_time_ns(),
+            sim_time_s: self.now_s(),
+            frame: *frame,
+        };
+        self.log(LogRecord::Can(r));
+    }
+
+    fn command(&mut self, c: Command) {
+        if self.channels.commands.try_send(c).is_ok() {
+            self.report.commands += 1;
+        } else {
+            self.report.commands_dropped += 1;
+        }
+    }
+
+    /// A frame from the bus.
+    fn on_rx(&mut self, frame: &Frame) {
+        self.log_frame(CanDirection::Rx, frame);
+        let decoded = match self
+            .report
+            .frames
+            .received(self.protocol, frame, &mut self.tracker)
+        {
+            Ok(d) => d,
+            Err(_) => {
+                self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
+                return;
+            }
+        };
+        let jumps = self.report.frames.counter_jumps;
+        match decoded.message {
+            Message::CtrlCmd(cmd) => self.on_command(cmd),
+            Message::CtrlShutdown(s) => {
+                if s.request {
+                    self.command(Command::Shutdown(s.reason));
+                }
+            }
+            Message::CtrlHeartbeat(_) => self.on_heartbeat(),
+            _ => {
+                self.report.frames.bad.wrong_direction += 1;
+                self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
+            }
+        }
+        if self.report.frames.counter_jumps != jumps {
+            self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
+        }
+    }
+
+    /// `CTRL_CMD`: the fields that changed become solver commands.
+    fn on_command(&mut self, cmd: CtrlCmd) {
+        let last = self.last_cmd.replace(cmd);
+        let changed = |f: fn(&CtrlCmd) -> bool| last.as_ref().is_none_or(|l| f(l) != f(&cmd));
+        if changed(|c| c.levitation_enable) {
+            self.command(Command::Levitation(cmd.levitation_enable));
+        }
+        if changed(|c| c.amplifier_enable) {
+            self.command(Command::Amplifiers(cmd.amplifier_enable));
+        }
+        if changed(|c| c.brake) {
+            self.command(Command::Brake(cmd.brake));
+        }
+        if last.is_none_or(|l| l.speed_setpoint_rpm != cmd.speed_setpoint_rpm) {
+            let target = (cmd.speed_setpoint_rpm > 0.0)
+                .then(|| crate::model::rpm_to_rad_s(cmd.speed_setpoint_rpm));
+            self.command(Command::Drive(target));
+        }
+        if cmd.relevitate_request && last.is_none_or(|l| !l.relevitate_request) {
+            self.command(Command::Amplifiers(true));
+            self.command(Command::Levitation(true));
+        }
+    }
+
+    fn on_heartbeat(&mut self) {
+        let now = self.now_s();
+        if self
+            .latest
+            .is_some_and(|s| s.flags & flags::HEARTBEAT_DROPPED != 0)
+        {
+            self.report.heartbeat.discarded += 1;
+            return;
+        }
+        self.report.heartbeat.received += 1;
+        if let Some(from) = self.gap_from_s {
+            let gap_ms = (now - from) * 1e3;
+            let max = &mut self.report.heartbeat.max_gap_ms;
+            *max = Some(max.map_or(gap_ms, |m: f64| m.max(gap_ms)));
+        }
+        self.gap_from_s = Some(now);
+        self.last_heartbeat_s = Some(now);
+        if self.heartbeat_lost {
+            self.heartbeat_lost = false;
+            self.event(EventKind::ControllerHeartbeatRestored, None);
+        }
+    }
+
+    /// Takes the solver's samples; queues the feedback that is due. `false` once the solver
+    /// has ended and the queue is empty.
+    fn take_feedback(&mut self, link_up: bool) -> bool {
+        if let Some(rx) = &self.channels.fatigue {
+            while let Ok(update) = rx.try_recv() {
+                self.drops_left = update.drops_left.or(self.drops_left);
+                self.damage = Some(update);
+            }
+        }
+        loop {
+            match self.channels.feedback.try_recv() {
+                Ok(sample) => self.on_sample(&sample, link_up),
+                Err(TryRecvError::Empty) => return true,
+                Err(TryRecvError::Disconnected) => return false,
+            }
+        }
+    }
+
+    fn on_sample(&mut self, s: &StateSample, link_up: bool) {
+        let was_dropping = self
+            .latest
+            .is_some_and(|l| l.flags & flags::HEARTBEAT_DROPPED != 0);
+        let first = self.latest.is_none();
+        self.latest = Some(*s);
+        self.report.feedback_samples += 1;
+        let dropping = s.flags & flags::HEARTBEAT_DROPPED != 0;
+        if first {
+            self.last_heartbeat_s = Some(s.sim_time_s);
+        }
+        if dropping {
+            self.gap_from_s = None;
+        } else if was_dropping {
+            self.gap_from_s = Some(s.sim_time_s);
+        }
+        self.check_heartbeat();
+        if !link_up || s.flags & flags::CAN_SILENT != 0 {
+            self.report.feedback_samples_unsent += 1;
+            return;
+        }
+        self.queue_feedback(s);
+    }
+
+    fn check_heartbeat(&mut self) {
+        let now = self.now_s();
+        if !self.heartbeat_lost
+            && self
+                .last_heartbeat_s
+                .is_some_and(|t| now - t > self.settings.heartbeat_timeout_s)
+        {
+            self.heartbeat_lost = true;
+            self.report.heartbeat.timeouts += 1;
+            self.event(EventKind::ControllerHeartbeatLost, None);
+        }
+    }
+
+    fn queue(&mut self, message: Message) {
+        let kind = message.kind();
+        let counter = &mut self.tx_counters[kind as usize];
+        let encoded = message.encode(*counter, self.protocol);
+        *counter = counter.wrapping_add(1) & 0xF;
+        self.pending.push((kind, encoded.frame));
+    }
+
+    fn queue_feedback(&mut self, s: &StateSample) {
+        let um = |m: f64| m * 1e6;
+        let has = |bit: u32| s.flags & bit != 0;
+        for (bearing, xy) in [
+            (Bearing::A, s.sensor_xy_m[0]),
+            (Bearing::B, s.sensor_xy_m[1]),
+        ] {
+            self.queue(Message::EmuPos(EmuPos {
+                bearing,
+                x_um: um(xy[0]),
+                y_um: um(xy[1]),
+            }));
+        }
+        self.queue(Message::EmuPower(EmuPower {
+            bus_voltage_v: s.bus_voltage_v,
+            power_good: has(flags::POWER_GOOD),
+            mains_present: has(flags::POWERED),
+        }));
+        self.queue(Message::EmuTouchdown(EmuTouchdown {
+            contact_a: has(flags::CONTACT_A),
+            contact_b: has(flags::CONTACT_B),
+            backward_whirl: has(flags::BACKWARD_WHIRL),
+            force_a_n: s.contact_force_n[0],
+            force_b_n: s.contact_force_n[1],
+        }));
+        let now = s.sim_time_s;
+        for i in 0..self.slow.len() {
+            let kind = self.slow[i].kind;
+            let damage = self.damage.filter(|_| kind == MessageKind::EmuAbDamage);
+            // The run's fault is on the bus at once, whatever the heartbeat's cadence.
+            let fault_now = has(flags::FAULT) && kind == MessageKind::EmuHeartbeat;
+            if kind == MessageKind::EmuAbDamage {
+                // At its cycle time while a touchdown is open, at once when it closes; then
+                // silent, so that the next drop's damage starts afresh.
+                let Some(d) = damage else { continue };
+                if d.closed {
+                    self.damage = None;
+                } else if !self.slow[i].due(now) {
+                    continue;
+                }
+            } else if !(self.slow[i].due(now) || fault_now) {
+                continue;
+            }
+            let message = match kind {
+                MessageKind::EmuSpeed => Message::EmuSpeed(EmuSpeed {
+                    speed_rpm: crate::model::rad_s_to_rpm(s.spin_speed_rad_s),
+                }),
+                MessageKind::EmuAbHealth => Message::EmuAbHealth(EmuAbHealth {
+                    ball_temp_a_c: self.settings.ambient_c + s.ball_temperature_rise_c[0],
+                    ball_temp_b_c: self.settings.ambient_c + s.ball_temperature_rise_c[1],
+                    // 0 is "unknown" in the DBC: before the first damage.
+                    drops_to_failure: self
+                        .drops_left
+                        .map_or(0, |n| n.floor().clamp(0.0, 65535.0) as u64),
+                }),
+                MessageKind::EmuAbDamage => Message::EmuAbDamage(EmuAbDamage {
+                    drop_damage_fraction: damage.map_or(0.0, |d| d.damage),
+                }),
+                _ => Message::EmuHeartbeat(EmuHeartbeat {
+                    state: emu_state(s, self.heartbeat_lost),
+                    sim_time_s: now,
+                    overruns: self.channels.overruns.load(Ordering::Relaxed),
+                }),
+            };
+            self.queue(message);
+        }
+    }
+
+    fn link_failed(&mut self, e: &io::Error) {
+        self.report.link.failures += 1;
+        self.report.link.last_error = Some(e.to_string());
+        self.event(EventKind::CanLinkDown, None);
+    }
+
+    /// Sends the queued frames; `Err` if the link failed.
+    async fn flush<L: Link>(&mut self, link: &L) -> io::Result<()> {
+        let mut pending = std::mem::take(&mut self.pending);
+        let mut result = Ok(());
+        for (kind, frame) in pending.drain(..) {
+            if result.is_err() {
+                self.report.frames.tx_errors += 1;
+                continue;
+            }
+            match link.send(&frame).await {
+                Ok(()) => {
+                    self.report.frames.sent(kind);
+                    self.log_frame(CanDirection::Tx, &frame);
+                }
+                Err(e) => {
+                    self.report.frames.tx_errors += 1;
+                    result = Err(e);
+                }
+            }
+        }
+        self.pending = pending;
+        result
+    }
+
+    /// Waits `wait` with the link down, still taking samples; `false` if the solver ended.
+    async fn wait_down(&mut self, wait: Duration) -> bool {
+        let until = tokio::time::Instant::now() + wait;
+        loop {
+            if !self.take_feedback(false) {
+                return false;
+            }
+            if tokio::time::Instant::now() >= until {
+                return true;
+            }
+            tokio::time::sleep(POLL_PERIOD).await;
+        }
+    }
+}
+
+/// Runs the bridge on `transport` until the solver closes its feedback queue.
+pub async fn run_bridge<T: Transport>(
+    transport: &T,
+    protocol: &Protocol,
+    settings: &BridgeSettings,
+    channels: &BridgeChannels,
+) -> BridgeReport {
+    let mut b = Bridge::new(protocol, settings, channels);
+    b.report.bus = transport.name().to_string();
+    let mut backoff = settings.backoff_initial;
+    'open: loop {
+        let link = match transport.open() {
+            Ok(link) => link,
+            Err(e) => {
+                b.link_failed(&e);
+                if !b.wait_down(backoff).await {
+                    break 'open;
+                }
+                backoff = (backoff * 2).min(settings.backoff_max);
+                continue;
+            }
+        };
+        b.report.link.opened += 1;
+        b.report.link.up_at_end = true;
+        b.event(EventKind::CanLinkUp, None);
+        // The backoff starts over once the link has carried a frame: an interface that is
+        // down still opens, then fails at once, and must not be retried in a tight loop.
+        let mut carried = false;
+        let mut tick = tokio::time::interval(POLL_PERIOD);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        let failure = loop {
+            tokio::select! {
+                biased;
+                r = link.recv() => match r {
+                    Ok(frame) => {
+                        carried = true;
+                        b.on_rx(&frame);
+                        if let Err(e) = drain(&link, |f| b.on_rx(f)) {
+                            break Some(e);
+                        }
+                    }
+                    Err(e) => break Some(e),
+                },
+                _ = tick.tick() => {
+                    let running = b.take_feedback(true);
+                    let sent = b.report.frames.tx_frames;
+                    if let Err(e) = b.flush(&link).await {
+                        break Some(e);
+                    }
+                    carried |= b.report.frames.tx_frames > sent;
+                    if !running {
+                        break None;
+                    }
+                }
+            }
+        };
+        let Some(e) = failure else {
+            break 'open;
+        };
+        b.report.link.up_at_end = false;
+        b.link_failed(&e);
+        drop(link);
+        backoff = if carried {
+            settings.backoff_initial
+        } else {
+            (backoff * 2).min(settings.backoff_max)
+        };
+        if !b.wait_down(backoff).await {
+            break 'open;
+        }
+    }
+    // A gap still open at the end counts: heartbeats that stopped for good are the longest gap.
+    if let Some(from) = b.gap_from_s {
+        let open_ms = (b.now_s() - from) * 1e3;
+        let max = &mut b.report.heartbeat.max_gap_ms;
+        *max = Some(max.map_or(open_ms, |m: f64| m.max(open_ms)));
+    }
+    b.report
+}

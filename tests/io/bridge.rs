@@ -1,0 +1,207 @@
+//! The CAN bridge alone on the in-process loopback bus, fed by a synthetic solver: a bus that
+//! goes down is reopened with backoff while the samples keep coming, and a million random
+//! frames from a hostile peer crash nothing and are all accounted for by the counters.
+
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+use std::time::Duration;
+
+use touchdown::can::transport::{Link, Loopback, Transport};
+use touchdown::can::{Frame, MessageKind, Protocol};
+use touchdown::emulator::record::{StateSample, flags};
+use touchdown::rng::SplitMix64;
+use touchdown::runtime::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime")
+}
+
+/// Samples at 1 kHz of simulated time, paced at `per_ms` per wall millisecond, `total` of them.
+fn synthetic_solver(
+    tx: crossbeam_channel::Sender<StateSample>,
+    total: u64,
+    per_ms: u64,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        for k in 1..=total {
+            let sample = StateSample {
+                step: k,
+                sim_time_s: k as f64 * 1e-3,
+                flags: flags::POWERED
+                    | flags::POWER_GOOD
+                    | flags::AMPLIFIERS_ENABLED
+                    | flags::LEVITATION_ENABLED,
+                ..StateSample::default()
+            };
+            tx.send(sample).expect("bridge alive");
+            if k % per_ms == 0 {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    })
+}
+
+#[test]
+fn a_bus_that_goes_down_is_reopened_while_samples_keep_coming() {
+    let protocol = Protocol::embedded().expect("protocol");
+    let bus = Loopback::new();
+    let (feedback_tx, feedback_rx) = crossbeam_channel::bounded(1 << 16);
+    let (commands_tx, _commands_rx) = crossbeam_channel::bounded(64);
+    let channels = BridgeChannels {
+        feedback: feedback_rx,
+        commands: commands_tx,
+        log: None,
+        overruns: Arc::new(AtomicU64::new(0)),
+        fatigue: None,
+    };
+    let settings = BridgeSettings {
+        backoff_initial: Duration::from_millis(10),
+        ..BridgeSettings::default()
+    };
+    let solver = synthetic_solver(feedback_tx, 1500, 1);
+    let (report, heard) = runtime().block_on(async {
+        let listener = bus.open().expect("listener");
+        let hand = async {
+            tokio::time::sleep(Duration::from_millis(300)).await;
+            bus.set_up(false);
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            bus.set_up(true);
+        };
+        let count = async {
+            let mut n = 0u64;
+            // The listener's own link fails while the bus is down; it reopens like the bridge.
+            let mut link = Some(listener);
+            loop {
+                let Some(l) = &link else {
+                    tokio::time::sleep(Duration::from_millis(5)).await;
+                    link = bus.open().ok();
+                    continue;
+                };
+                match tokio::time::timeout(Duration::from_millis(500), l.recv()).await {
+                    Ok(Ok(_)) => n += 1,
+                    Ok(Err(_)) => link = None,
+                    Err(_) => return n,
+                }
+            }
+        };
+        let (report, (), heard) = tokio::join!(
+            run_bridge(&bus, &protocol, &settings, &channels),
+            hand,
+            count
+        );
+        (report, heard)
+    });
+    solver.join().expect("solver");
+    assert_eq!(report.feedback_samples, 1500, "{report:#?}");
+    assert!(report.link.failures >= 1, "{:?}", report.link);
+    assert!(report.link.opened >= 2, "{:?}", report.link);
+    assert!(report.link.up_at_end);
+    assert!(
+        report.feedback_samples_unsent > 0,
+        "samples came while down"
+    );
+    // Feedback resumed after the bus came back, and the listener heard what was sent.
+    assert!(heard > 0 && heard <= report.frames.tx_frames, "{heard}");
+    let fast = report.frames.tx_by_message["EMU_POS_A"];
+    assert_eq!(fast, 1500 - report.feedback_samples_unsent);
+}
+
+fn random_frame(rng: &mut SplitMix64) -> Frame {
+    let r = rng.next_u64();
+    let extended = r & 0xF == 0;
+    let id = if extended {
+        ((r >> 8) & 0x1FFF_FFFF) as u32
+    } else if (r >> 4) & 1 == 0 {
+        // Half the standard ids near the protocol's, so many frames hit a known id.
+        [0x200, 0x210, 0x2F0, 0x100, 0x120, 0x1F0][((r >> 8) % 6) as usize]
+    } else {
+        ((r >> 8) & 0x7FF) as u32
+    };
+    let len = if (r >> 40) & 3 == 0 {
+        ((r >> 42) % 9) as u8
+    } else {
+        8
+    };
+    Frame {
+        id,
+        extended,
+        remote: (r >> 50) & 0x1F == 0,
+        len,
+        data: rng.next_u64().to_le_bytes(),
+    }
+}
+
+#[test]
+fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
+    const FRAMES: u64 = 1_000_000;
+    let protocol = Protocol::embedded().expect("protocol");
+    let bus = Loopback::new();
+    let (feedback_tx, feedback_rx) = crossbeam_channel::bounded(1 << 16);
+    let (commands_tx, commands_rx) = crossbeam_channel::bounded(1 << 20);
+    let channels = BridgeChannels {
+        feedback: feedback_rx,
+        commands: commands_tx,
+        log: None,
+        overruns: Arc::new(AtomicU64::new(0)),
+        fatigue: None,
+    };
+    let settings = BridgeSettings::default();
+    // What the frames are, by the protocol's own decoder: the oracle for the bridge's counts.
+    let mut expected_bad = 0u64;
+    let mut expected_unknown = 0u64;
+    let mut rng = SplitMix64::new(42);
+    for _ in 0..FRAMES {
+        let f = random_frame(&mut rng);
+        match protocol.decode(&f) {
+            Err(touchdown::can::DecodeError::UnknownId { .. }) => {
+                expected_unknown += 1;
+                expected_bad += 1
+            }
+            Err(_) => expected_bad += 1,
+            Ok(d)
+                if !matches!(
+                    d.message.kind(),
+                    MessageKind::CtrlCmd | MessageKind::CtrlShutdown | MessageKind::CtrlHeartbeat
+                ) =>
+            {
+                expected_bad += 1
+            }
+            Ok(_) => {}
+        }
+    }
+    let report: BridgeReport = runtime().block_on(async {
+        let peer = bus.open().expect("peer");
+        let send = async {
+            let mut rng = SplitMix64::new(42);
+            for k in 0..FRAMES {
+                peer.send(&random_frame(&mut rng)).await.expect("send");
+                if k % 1024 == 1023 {
+                    // Let the bridge drain its queue: the loopback bus drops from full queues.
+                    tokio::time::sleep(Duration::from_millis(1)).await;
+                }
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+            drop(feedback_tx);
+        };
+        let (report, ()) = tokio::join!(run_bridge(&bus, &protocol, &settings, &channels), send);
+        report
+    });
+    assert_eq!(bus.lost_frames(), 0);
+    let f = &report.frames;
+    assert_eq!(f.rx_frames, FRAMES);
+    assert_eq!(f.rx_by_message.values().sum::<u64>(), FRAMES);
+    assert_eq!(f.bad.total(), expected_bad, "{:?}", f.bad);
+    assert_eq!(f.bad.unknown_id, expected_unknown);
+    assert_eq!(report.commands_dropped, 0);
+    assert_eq!(report.commands, commands_rx.len() as u64);
+    eprintln!(
+        "1M random frames: {} bad ({:?}), {} counter jumps, {} commands",
+        f.bad.total(),
+        f.bad,
+        f.counter_jumps,
+        report.commands
+    );
+}

@@ -1,0 +1,195 @@
+//! The real-time model through a drop: its energy balance (the spin energy the rotor loses goes
+//! into the dissipation it counts, friction, contact damping, drag and damper film, and into
+//! what the inner races and the lateral motion gain, as the high-fidelity drop's does:
+//! tests/physics/drop.rs, `lost_spin_energy_matches_dissipation`), and its substep in contact.
+
+use touchdown::config::{MachineConfig, SupportKind};
+use touchdown::model::rotor::Rotor;
+use touchdown::sim::drop::levitated_full_state;
+use touchdown::sim::offline::reduced_drop;
+use touchdown::sim::reduced::{Inputs, Options, Outputs, ReducedModel, State};
+use touchdown::sim::trace::EnergyTerms;
+
+/// A drop's energy at its start and end, its end state, and its peak contact force and
+/// penetration.
+struct Run {
+    start: EnergyTerms,
+    end: EnergyTerms,
+    state: State,
+    peak_force_n: f64,
+    peak_penetration_m: f64,
+}
+
+/// The reduced model's drop on `support` (bearings unpowered, the levitated rotor released),
+/// run for `duration_s` with `contact_substep_s` as the longest substep in contact (the
+/// configuration's if `None`).
+fn drop(support: SupportKind, duration_s: f64, contact_substep_s: Option<f64>) -> Run {
+    let config = MachineConfig::paper().expect("paper machine");
+    let drop = config.drop.clone().expect("[drop]");
+    let mut options = Options::from_config(&config);
+    options.support = support;
+    if let Some(h) = contact_substep_s {
+        options.contact_substep_s = h;
+    }
+    let mut model = ReducedModel::new(&config, &options).expect("reduced model");
+    let rotor = Rotor::from_config(&config.rotor);
+    let (q, qd) = levitated_full_state(&config, &drop, &rotor).expect("levitated");
+    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let mut state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
+    let start = model.energy(&state);
+    let mut out = Outputs::default();
+    let (mut peak_force_n, mut peak_penetration_m) = (0.0_f64, 0.0_f64);
+    for _ in 0..(duration_s / model.step_s()).round() as u64 {
+        model
+            .step(&mut state, &Inputs::UNPOWERED, &mut out)
+            .expect("step");
+        for b in &out.bearings {
+            peak_force_n = peak_force_n.max(b.peak_contact_force_n);
+            peak_penetration_m = peak_penetration_m.max(b.penetration_m);
+        }
+    }
+    Run {
+        start,
+        end: model.energy(&state),
+        state,
+        peak_force_n,
+        peak_penetration_m,
+    }
+}
+
+/// The spin energy lost, the balance's residual, and the terms, for a message.
+fn residual(run: &Run) -> (f64, f64, String) {
+    let (e0, e1, state) = (&run.start, &run.end, &run.state);
+    let lost = e0.rotor_spin_j - e1.rotor_spin_j;
+    let dissipated: f64 = state.dissipated_j[..4].iter().sum();
+    let gained = (e1.inner_spin_j - e0.inner_spin_j)
+        + (e1.lateral_kinetic_j - e0.lateral_kinetic_j)
+        + (e1.potential_j - e0.potential_j);
+    let text = format!(
+        "lost {lost:.1} J, dissipated {:?} J, gained {gained:.2} J (inner spin {:.1}, lateral \
+         {:.2}, potential {:.2})",
+        state.dissipated_j,
+        e1.inner_spin_j - e0.inner_spin_j,
+        e1.lateral_kinetic_j - e0.lateral_kinetic_j,
+        e1.potential_j - e0.potential_j
+    );
+    (lost, lost - dissipated - gained, text)
+}
+
+/// Runs the drop and checks its balance within 1% of the spin energy lost.
+fn assert_balance(support: SupportKind, duration_s: f64) {
+    let run = drop(support, duration_s, None);
+    let (lost, residual, text) = residual(&run);
+    assert!(lost > 100.0, "the drop must brake the rotor: {text}");
+    assert!(
+        residual.abs() < 0.01 * lost,
+        "residual {residual:.2} J: {text}"
+    );
+    assert!(run.state.dissipated_j.iter().all(|&w| w >= 0.0), "{text}");
+}
+
+/// On the squirrel cage, 80 ms (the high-fidelity test's case).
+#[test]
+fn lost_spin_energy_matches_dissipation_on_the_soft_support() {
+    assert_balance(SupportKind::Soft, 0.08);
+}
+
+/// In the damper (the film dissipating too), 0.2 s, through the whirl's onset.
+#[test]
+fn lost_spin_energy_matches_dissipation_in_the_damper() {
+    assert_balance(SupportKind::Sfd, 0.2);
+}
+
+/// The substep in contact: over the first impacts on the squirrel cage, a substep a tenth as
+/// long moves the penetration by less than 1%. The peak force of those impacts carries the
+/// inner race's ringing, which the default substep (a third of the race's cycle) damps: it
+/// comes out 7% low, and within 10% is asserted.
+#[test]
+fn the_contact_substep_carries_the_first_impacts() {
+    let coarse = drop(SupportKind::Soft, 0.03, None);
+    let fine = drop(SupportKind::Soft, 0.03, Some(3e-6));
+    assert!(
+        coarse.peak_force_n > 1000.0,
+        "no impact: {} N",
+        coarse.peak_force_n
+    );
+    let force = coarse.peak_force_n / fine.peak_force_n - 1.0;
+    let penetration = coarse.peak_penetration_m / fine.peak_penetration_m - 1.0;
+    assert!(
+        force.abs() < 0.10 && penetration.abs() < 0.01,
+        "peak force {:.1} vs {:.1} N, penetration {:.2} vs {:.2} um",
+        coarse.peak_force_n,
+        fine.peak_force_n,
+        coarse.peak_penetration_m * 1e6,
+        fine.peak_penetration_m * 1e6
+    );
+}
+
+/// The substep in contact carries the whirl: over the paper's soft-support drop at eight rotor
+/// angles (validate-reduced's case), the medians of the peak contact force and the penetration
+/// move by less than 3% and 2% with a substep in contact a quarter as long as the default's.
+/// (Not so in the 0.381 mm damper, where each drop's whirl onset is chaotic in the substep: its
+/// medians over 32 angles move by 8%.)
+#[test]
+fn the_contact_substep_carries_the_whirl() {
+    const ANGLES: u32 = 8;
+    let figures = |contact_substep_s: Option<f64>, angles: &[u32]| -> Vec<(f64, f64)> {
+        angles
+            .iter()
+            .map(|&k| {
+                let mut config = MachineConfig::paper().expect("paper machine");
+                config
+                    .rotor
+                    .turn_unbalances(360.0 * f64::from(k) / f64::from(ANGLES));
+                if let Some(h) = contact_substep_s {
+                    config.rt.contact_substep_s = h;
+                }
+                let mut drop = config.drop.clone().expect("[drop]");
+                drop.support = SupportKind::Soft;
+                let (summary, _) = reduced_drop(&config, &drop).expect("reduced drop");
+                (summary.max_contact_force_n, summary.max_penetration_um)
+            })
+            .collect()
+    };
+    // Both halves of the angles at once, on the machine's two cores.
+    let medians = |contact_substep_s: Option<f64>| {
+        let (even, odd): (Vec<u32>, Vec<u32>) = (0..ANGLES).partition(|k| k % 2 == 0);
+        let all: Vec<(f64, f64)> = std::thread::scope(|scope| {
+            let other = scope.spawn(|| figures(contact_substep_s, &odd));
+            let mut all = figures(contact_substep_s, &even);
+            all.extend(other.join().expect("drops"));
+            all
+        });
+        (
+            median(all.iter().map(|f| f.0).collect()),
+            median(all.iter().map(|f| f.1).collect()),
+        )
+    };
+    let config = MachineConfig::paper().expect("paper machine");
+    let model = ReducedModel::new(&config, &Options::from_config(&config)).expect("model");
+    let substep_s = model.step_s() / f64::from(model.substeps().1);
+    let (force_n, penetration_um) = medians(None);
+    let (fine_force_n, fine_penetration_um) = medians(Some(0.25 * substep_s));
+    let force = force_n / fine_force_n - 1.0;
+    let penetration = penetration_um / fine_penetration_um - 1.0;
+    assert!(
+        force.abs() < 0.03 && penetration.abs() < 0.02,
+        "median peak force {force_n:.0} vs {fine_force_n:.0} N, penetration \
+         {penetration_um:.1} vs {fine_penetration_um:.1} um"
+    );
+    eprintln!(
+        "soft support, {ANGLES} angles: median peak force {force_n:.0} vs {fine_force_n:.0} N, \
+         penetration {penetration_um:.1} vs {fine_penetration_um:.1} um ({} substeps in contact)",
+        model.substeps().1
+    );
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len().is_multiple_of(2) {
+        0.5 * (values[mid - 1] + values[mid])
+    } else {
+        values[mid]
+    }
+}
