@@ -9,12 +9,16 @@
 //! - [`enums`]: the enumerated signals ([`EmuState`], [`CtrlState`], [`ShutdownReason`]);
 //! - [`counters`]: what an endpoint counts (frames per message, bad frames, counter jumps, link);
 //! - [`transport`]: the buses (SocketCAN, the in-process loopback) behind one trait;
+//! - [`hostile`]: malformed frames of a broken peer, counted by kind; [`bench_peer`]: the
+//!   far end of the bridge's throughput benchmark;
 //! - [`record`]: a frame as the bus carried it, with its direction and both clocks (as logged).
 
+pub mod bench_peer;
 pub mod codec;
 pub mod counters;
 pub mod dbc;
 pub mod enums;
+pub mod hostile;
 pub mod record;
 pub mod transport;
 

@@ -12,10 +12,11 @@ use serde::Serialize;
 
 use super::emulate::{FaultArg, parse_fault};
 use super::{CliError, print_stdout};
+use crate::can::Protocol;
+use crate::can::bench_peer;
 use crate::can::counters::FrameCounters;
-use crate::can::transport::drain;
+use crate::can::hostile::{TrafficCounts, malformed};
 use crate::can::transport::{Link, SocketCan, Transport};
-use crate::can::{CounterTracker, CtrlHeartbeat, CtrlState, Frame, Message, MessageKind, Protocol};
 use crate::emulator::record::{StateSample, flags};
 use crate::log::run_log::{RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Periods, Supervisor};
@@ -151,107 +152,6 @@ pub struct CanTrafficArgs {
     pub json: bool,
 }
 
-/// What `can-traffic` sent, by kind. None of it is a valid protocol frame, so it must change
-/// nothing but the receivers' bad-frame counters.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
-pub struct TrafficCounts {
-    /// Standard ids that are no protocol message.
-    pub unknown_standard_id: u64,
-    /// Extended (29-bit) ids.
-    pub extended_id: u64,
-    /// Protocol ids with a length that is not the DBC's.
-    pub wrong_length: u64,
-    /// Protocol ids as remote frames.
-    pub remote: u64,
-    /// Protocol frames with an enum signal outside its DBC range.
-    pub out_of_range: u64,
-    /// Frames that failed to send (not on the bus).
-    pub send_errors: u64,
-}
-
-impl TrafficCounts {
-    fn sent(&self) -> u64 {
-        self.unknown_standard_id
-            + self.extended_id
-            + self.wrong_length
-            + self.remote
-            + self.out_of_range
-    }
-}
-
-/// Uniform below `n`.
-fn below(rng: &mut SplitMix64, n: u64) -> u64 {
-    rng.next_u64() % n
-}
-
-/// One malformed frame and its kind.
-fn malformed(
-    protocol: &Protocol,
-    ids: &[u16],
-    rng: &mut SplitMix64,
-    counts: &mut TrafficCounts,
-) -> Frame {
-    let mut data = rng.next_u64().to_le_bytes();
-    let pick = ids[below(rng, ids.len() as u64) as usize];
-    match below(rng, 5) {
-        0 => loop {
-            let id = below(rng, 0x800) as u16;
-            if !ids.contains(&id) {
-                counts.unknown_standard_id += 1;
-                let len = below(rng, 9) as usize;
-                break Frame::standard(id, &data[..len]);
-            }
-        },
-        1 => {
-            counts.extended_id += 1;
-            Frame {
-                id: (below(rng, 1 << 29)) as u32,
-                extended: true,
-                len: below(rng, 9) as u8,
-                data,
-                ..Frame::default()
-            }
-        }
-        2 => {
-            counts.wrong_length += 1;
-            let dlc = usize::from(
-                protocol
-                    .message(
-                        protocol
-                            .kind_of(u32::from(pick))
-                            .unwrap_or(MessageKind::CtrlCmd),
-                    )
-                    .dlc,
-            );
-            let len = (dlc + 1 + below(rng, 8) as usize) % 9;
-            Frame::standard(pick, &data[..len])
-        }
-        3 => {
-            counts.remote += 1;
-            Frame {
-                id: u32::from(pick),
-                remote: true,
-                len: below(rng, 9) as u8,
-                ..Frame::default()
-            }
-        }
-        _ => {
-            counts.out_of_range += 1;
-            // Enum signals with raw values past their tables: CTRL_SHUTDOWN.Reason (bits 4-7,
-            // 0..=3), CTRL_HEARTBEAT.State (bits 8-11, 0..=4), EMU_HEARTBEAT.State (bits 0-3,
-            // 0..=5).
-            let (id, byte, shift, min) = match below(rng, 3) {
-                0 => (0x210u16, 0usize, 4u32, 4u64),
-                1 => (0x2F0, 1, 0, 5),
-                _ => (0x1F0, 0, 0, 6),
-            };
-            let raw = (min + below(rng, 16 - min)) as u8;
-            data[byte] = (data[byte] & !(0xF << shift)) | (raw << shift);
-            Frame::standard(id, &data)
-        }
-    }
-}
-
 /// Runs `touchdown can-traffic`.
 pub fn run_can_traffic(args: &CanTrafficArgs) -> Result<(), CliError> {
     let protocol = protocol()?;
@@ -326,90 +226,6 @@ struct BenchFigures {
     log_messages: u64,
 }
 
-/// How long `bench-can` gives its two sockets to open before traffic starts.
-const OPEN_WAIT: Duration = Duration::from_millis(500);
-
-/// What the peer of `bench-can` saw.
-struct PeerFigures {
-    counters: FrameCounters,
-    /// From its first frame received to its last.
-    rx_window_s: f64,
-    /// From its first frame sent to its last.
-    tx_window_s: f64,
-}
-
-/// The peer of `bench-can`, on its own thread: floods `CTRL_HEARTBEAT` at `rate` for
-/// `seconds` and counts what the bridge sends, until `done` (then a last 50 ms).
-fn peer_flood(
-    iface: &str,
-    protocol: &Protocol,
-    rate: f64,
-    seconds: f64,
-    done: &std::sync::atomic::AtomicBool,
-    all_sent: &std::sync::atomic::AtomicBool,
-) -> Result<PeerFigures, CliError> {
-    runtime()?.block_on(async {
-        let link = SocketCan::new(iface)
-            .open()
-            .map_err(|e| CliError::Failed(e.to_string()))?;
-        let mut counters = FrameCounters::default();
-        let mut tracker = CounterTracker::new();
-        let total = (rate * seconds).round() as u64;
-        tokio::time::sleep(OPEN_WAIT).await;
-        let t0 = Instant::now();
-        let (mut first_rx, mut last_rx) = (None, t0);
-        let mut last_tx = t0;
-        let mut sent = 0u64;
-        let mut tick = tokio::time::interval(Duration::from_millis(1));
-        let mut drain_until: Option<Instant> = None;
-        loop {
-            tokio::select! {
-                r = link.recv() => if let Ok(f) = r {
-                    first_rx.get_or_insert_with(Instant::now);
-                    let _ = counters.received(protocol, &f, &mut tracker);
-                    let _ = drain(&link, |f| {
-                        let _ = counters.received(protocol, f, &mut tracker);
-                    });
-                    last_rx = Instant::now();
-                },
-                _ = tick.tick() => {
-                    let due = ((t0.elapsed().as_secs_f64() * rate) as u64).min(total);
-                    while sent < due {
-                        let m = Message::CtrlHeartbeat(CtrlHeartbeat {
-                            alive: sent as u8,
-                            state: CtrlState::Levitating,
-                        });
-                        let frame = m.encode(sent as u8, protocol).frame;
-                        if link.send(&frame).await.is_ok() {
-                            counters.sent(MessageKind::CtrlHeartbeat);
-                        } else {
-                            counters.tx_errors += 1;
-                        }
-                        sent += 1;
-                        last_tx = Instant::now();
-                    }
-                    if sent == total {
-                        all_sent.store(true, std::sync::atomic::Ordering::Relaxed);
-                    }
-                    match drain_until {
-                        Some(t) if Instant::now() >= t => break,
-                        None if done.load(std::sync::atomic::Ordering::Relaxed) => {
-                            drain_until = Some(Instant::now() + Duration::from_millis(50));
-                        }
-                        _ => {}
-                    }
-                }
-            }
-        }
-        let rx_window_s = first_rx.map_or(0.0, |f| (last_rx - f).as_secs_f64());
-        Ok(PeerFigures {
-            counters,
-            rx_window_s: rx_window_s.max(1e-9),
-            tx_window_s: (last_tx - t0).as_secs_f64().max(1e-9),
-        })
-    })
-}
-
 /// Runs `touchdown bench-can`: the bridge on the interface, fed by a synthetic solver at the
 /// rate that makes `--frames-per-s` feedback frames, against a peer on a second socket that
 /// floods controller heartbeats at the same rate and counts the feedback.
@@ -451,7 +267,7 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     let solver = std::thread::spawn(move || {
         // Both sockets open first (frames sent to a socket not yet open are not lost, just
         // never heard, which would count as lost here).
-        std::thread::sleep(OPEN_WAIT);
+        std::thread::sleep(bench_peer::OPEN_WAIT);
         let started = Instant::now();
         let total = (samples_per_s * seconds).round() as u64;
         let mut sample = StateSample {
@@ -488,7 +304,7 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
         let iface = args.can.clone();
         let protocol = protocol.clone();
         std::thread::spawn(move || {
-            let r = peer_flood(&iface, &protocol, rate, seconds, &done, &peer_sent);
+            let r = bench_peer::flood(&iface, &protocol, rate, seconds, &done, &peer_sent);
             // Never leave the solver waiting, even when the peer failed.
             peer_sent.store(true, std::sync::atomic::Ordering::Relaxed);
             r
@@ -499,7 +315,8 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     done.store(true, std::sync::atomic::Ordering::Relaxed);
     let peer = peer
         .join()
-        .map_err(|_| CliError::Failed("the peer thread panicked".into()))??;
+        .map_err(|_| CliError::Failed("the peer thread panicked".into()))?
+        .map_err(|e| CliError::Failed(format!("the bench peer on {}: {e}", args.can)))?;
     let wall_s = started.elapsed().as_secs_f64();
     let _ = solver.join();
     drop(channels);

@@ -8,6 +8,7 @@ use clap::Args;
 
 use super::drop::positive_duration;
 use super::{CliError, print_stdout};
+use crate::config::overrides::Override;
 use crate::config::{ConfigError, MachineConfig, Source};
 use crate::log::run_log::RunMeta;
 use crate::rig::controller::Fault;
@@ -130,14 +131,12 @@ fn read_attachment(path: &std::path::Path) -> Result<(String, Vec<u8>), CliError
 
 /// Runs `touchdown emulate`.
 pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
-    let mut config = MachineConfig::load_or_paper(args.config.as_deref())?;
-    if let Some(r) = args.rate_hz {
-        config.rt.rate_hz = r;
-        config.rt.validate("rt").map_err(|e| CliError::Usage {
-            option: "--rate-hz",
-            reason: format!("{}: {}", e.key, e.reason),
-        })?;
-    }
+    let base = MachineConfig::load_or_paper(args.config.as_deref())?;
+    let mut config = match args.rate_hz {
+        Some(r) => base.overridden(&[Override::new("--rate-hz", "rt.rate_hz", &r)?])?,
+        None => base,
+    };
+    // Leaving the real-time class, locking and spinning out is valid in any configuration.
     if args.no_realtime {
         config.rt.fifo_priority = None;
         config.rt.lock_memory = false;

@@ -10,7 +10,8 @@ use clap::Args;
 use serde::Serialize;
 
 use super::{CliError, print_stdout};
-use crate::config::{MachineConfig, SfdConfig, SfdEndCondition, load_sfd_file};
+use crate::config::{MachineConfig, SfdConfig, load_sfd_file};
+use crate::model::sfd::closed_form::{self, ClosedForm};
 use crate::model::sfd::{FilmSolver, OrbitCoefficients, SfdTable, TableCheck};
 use crate::plot::{Chart, Mark, Series};
 
@@ -56,18 +57,12 @@ struct Case {
 }
 
 #[derive(Debug, Serialize)]
-struct Limit {
-    damping_n_s_m: f64,
-    added_mass_kg: f64,
-}
-
-#[derive(Debug, Serialize)]
 struct Limits {
     /// Closed form for a uniform damper over the whole length (ratio 1, no end grooves):
     /// finite-length formula for open ends, long-damper formula for sealed ends.
-    uniform_damper: Limit,
+    uniform_damper: ClosedForm,
     /// Two isolated open-ended lands (ratio → ∞), finite-length formula.
-    lands_alone: Limit,
+    lands_alone: ClosedForm,
 }
 
 #[derive(Debug, Serialize)]
@@ -124,22 +119,6 @@ fn parse_ratios(spec: &str) -> Result<Vec<f64>, CliError> {
         return Err(bad("give between 1 and 1000 ratios".into()));
     }
     Ok(out)
-}
-
-/// Closed forms (Vance; San Andrés' SFD notes): finite-length open-ended damper
-/// C = 12πμR³L/c³·[1 − (2R/L)tanh(L/2R)], M = πρR³L/c·[same]; long/sealed without bracket.
-fn closed_form(cfg: &SfdConfig, length_m: f64, sealed: bool) -> Limit {
-    let r = cfg.radius_m();
-    let c = cfg.radial_clearance_m;
-    let bracket = if sealed {
-        1.0
-    } else {
-        1.0 - (2.0 * r / length_m) * (length_m / (2.0 * r)).tanh()
-    };
-    Limit {
-        damping_n_s_m: 12.0 * PI * cfg.viscosity_pa_s * r.powi(3) * length_m / c.powi(3) * bracket,
-        added_mass_kg: PI * cfg.density_kg_m3 * r.powi(3) * length_m / c * bracket,
-    }
 }
 
 /// Runs `touchdown sfd`.
@@ -210,14 +189,9 @@ pub fn run(args: &SfdArgs) -> Result<(), CliError> {
     } else {
         None
     };
-    let sealed = cfg.end_condition == SfdEndCondition::Sealed;
-    let lands = closed_form(&cfg, cfg.land_length_m(), false);
     let limits = Limits {
-        uniform_damper: closed_form(&cfg, cfg.length_m, sealed),
-        lands_alone: Limit {
-            damping_n_s_m: 2.0 * lands.damping_n_s_m,
-            added_mass_kg: 2.0 * lands.added_mass_kg,
-        },
+        uniform_damper: closed_form::uniform_damper(&cfg),
+        lands_alone: closed_form::lands_alone(&cfg),
     };
     let report = Report {
         damper: &name,
@@ -340,7 +314,7 @@ fn sweep_charts(r: &Report<'_>) -> (Chart, Chart) {
                  y_label: &str,
                  pick: &dyn Fn(&Case) -> f64,
                  orbit: &dyn Fn(&OrbitCoefficients) -> f64,
-                 limit: &dyn Fn(&Limit) -> f64| {
+                 limit: &dyn Fn(&ClosedForm) -> f64| {
         let mut series = vec![Series {
             label: "centred (unit velocity / acceleration)".into(),
             points: r

@@ -91,9 +91,15 @@ impl Default for RtConfig {
 }
 
 impl RtConfig {
-    /// The solver step.
+    /// The solver step, as the model integrates it.
     pub fn step_s(&self) -> f64 {
         1.0 / self.rate_hz
+    }
+
+    /// The solver step as the loop's clock keeps it: [`RtConfig::step_s`] to the nearest
+    /// nanosecond (exact at the rates that divide 1 GHz, 10 kHz and 50 kHz among them).
+    pub fn step_period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz).round() as u64
     }
 
     pub(crate) fn validate(&self, key: &str) -> Result<(), Invalid> {

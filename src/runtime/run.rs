@@ -28,7 +28,7 @@ use crate::emulator::record::{
 use crate::emulator::verdict::Verdict;
 use crate::emulator::{Command, DropReport, Emulator, EmulatorError, FatigueStep, Outbox};
 use crate::log::LogError;
-use crate::log::run_log::{POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
+use crate::log::run_log::{LoggerReport, POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Fault, Periods, Supervisor};
 use crate::rig::run::{ControllerReport, run_controller};
 use crate::rt::clock::{Clock, MonotonicClock, VirtualClock};
@@ -297,45 +297,24 @@ pub fn run(
     let logger = spawn_logger(log_rx, log)?;
     let (pub_tx, pub_rx) = bounded::<StateSample>(PUBLISH_QUEUE);
     prefault(&pub_tx, &pub_rx, StateSample::default());
-    let publisher = options.publish.then(|| {
-        let instance = config.rt.instance.clone();
-        thread::Builder::new()
-            .name("touchdown-publisher".into())
-            .spawn(move || publish_loop(&instance, &pub_rx))
-    });
-    let publisher = match publisher {
-        Some(Ok(h)) => Some(h),
-        Some(Err(cause)) => {
-            return Err(RunError::Os {
-                what: "starting the publisher thread",
-                cause,
-            });
-        }
-        None => None,
+    let publisher = if options.publish {
+        Some(spawn_publisher(config.rt.instance.clone(), pub_rx)?)
+    } else {
+        None
     };
     let (feedback_tx, feedback_rx) = bounded::<StateSample>(FEEDBACK_QUEUE);
     prefault(&feedback_tx, &feedback_rx, StateSample::default());
     let (fatigue_tx, fatigue_rx) = bounded::<FatigueStep>(FATIGUE_QUEUE);
     prefault(&fatigue_tx, &fatigue_rx, emulator.fatigue_step());
     let (updates_tx, updates_rx) = bounded::<FatigueUpdate>(FATIGUE_UPDATE_QUEUE);
-    let fatigue = {
-        let counter = ReducedFatigue::new(config)?;
-        let outputs = FatigueOutputs {
+    let fatigue = spawn_fatigue(
+        ReducedFatigue::new(config)?,
+        fatigue_rx,
+        FatigueOutputs {
             updates: options.can.is_some().then_some(updates_tx),
             log: log_tx.clone(),
-        };
-        thread::Builder::new()
-            .name("touchdown-fatigue".into())
-            .spawn(move || {
-                // Its queue holds 0.4 s of steps: it may lag, the bridge may not.
-                run_in_background();
-                count_fatigue(counter, &fatigue_rx, &outputs)
-            })
-            .map_err(|cause| RunError::Os {
-                what: "starting the fatigue thread",
-                cause,
-            })?
-    };
+        },
+    )?;
     let overruns = Arc::new(AtomicU64::new(0));
     let bridge = match &options.can {
         Some(bus) => {
@@ -355,25 +334,14 @@ pub fn run(
             let speed_rpm = scenario
                 .initial_speed_rpm
                 .unwrap_or(config.rotor.drop_speed_rpm);
-            let bus = bus.clone();
-            // Below the solver, above everything else: feedback and heartbeats keep their
-            // timing when the machine is busy (refused without privileges, like the solver's).
-            let priority = config.rt.fifo_priority.map(|p| (p - 10).max(1));
-            let h = thread::Builder::new()
-                .name("touchdown-can".into())
-                .spawn(move || {
-                    apply_realtime(&RealtimeRequest {
-                        fifo_priority: priority,
-                        lock_memory: false,
-                        cpu: None,
-                    });
-                    bridge_thread(&bus, &protocol, &settings, &channels, speed_rpm)
-                })
-                .map_err(|cause| RunError::Os {
-                    what: "starting the CAN bridge thread",
-                    cause,
-                })?;
-            Some(h)
+            let bridge = BridgeSetup {
+                bus: bus.clone(),
+                protocol,
+                settings,
+                channels,
+                speed_rpm,
+            };
+            Some(spawn_bridge(bridge, config.rt.fifo_priority)?)
         }
         None => {
             drop(feedback_rx);
@@ -399,40 +367,29 @@ pub fn run(
                 })
                 .warnings()
             };
+            let queues = SolverQueues {
+                log: log_tx,
+                publish: pub_tx,
+                feedback,
+                fatigue: fatigue_tx,
+                // In virtual time the solver may wait for the fatigue count; in real time never.
+                fatigue_waits: virtual_time,
+                commands,
+                overruns: solver_overruns,
+            };
             let mut end = if virtual_time {
                 solve(
                     emulator,
                     &mut VirtualClock::new(),
                     &rt,
                     slow_step,
-                    SolverQueues {
-                        log: log_tx,
-                        publish: pub_tx,
-                        feedback,
-                        fatigue: fatigue_tx,
-                        fatigue_waits: true,
-                        commands,
-                        overruns: solver_overruns,
-                    },
+                    queues,
                     &stop,
                 )
             } else {
-                solve(
-                    emulator,
-                    &mut MonotonicClock::new((rt.spin_wait_us * 1e3).round() as u64),
-                    &rt,
-                    slow_step,
-                    SolverQueues {
-                        log: log_tx,
-                        publish: pub_tx,
-                        feedback,
-                        fatigue: fatigue_tx,
-                        fatigue_waits: false,
-                        commands,
-                        overruns: solver_overruns,
-                    },
-                    &stop,
-                )
+                let spin_ns = (rt.spin_wait_us * 1e3).round() as u64;
+                let mut clock = MonotonicClock::new(spin_ns);
+                solve(emulator, &mut clock, &rt, slow_step, queues, &stop)
             };
             end.realtime_warnings = realtime_warnings;
             end
@@ -459,11 +416,64 @@ pub fn run(
         None => ShmFigures::default(),
     };
     let logged = logger.join().map_err(|_| RunError::Panicked("logger"))?;
+    let mut report = assemble_report(
+        scenario,
+        options,
+        &end,
+        &logged,
+        Threads {
+            shm,
+            can,
+            controller,
+            fatigue,
+        },
+    );
+    let summary = serde_json::to_value(&report).unwrap_or(serde_json::Value::Null);
+    let stats = logged.log.finish(&summary);
+    match stats {
+        Ok(s) => {
+            report.log.messages = s.messages;
+            report.log.bytes = s.bytes;
+        }
+        Err(e) => {
+            // What did reach the file, for `touchdown log recover`.
+            report.log.bytes = std::fs::metadata(&options.log_path).map_or(0, |m| m.len());
+            report.log.error.get_or_insert_with(|| e.to_string());
+        }
+    }
+    let cause = match (end.loop_error, end.error) {
+        (Some(e), _) => RunError::Loop(e),
+        (None, Some(e)) => RunError::Model(e),
+        (None, None) => return Ok(report),
+    };
+    Err(RunError::Stopped {
+        cause: Box::new(cause),
+        report: Box::new(report),
+    })
+}
+
+/// What the run's other threads reported.
+struct Threads {
+    shm: ShmFigures,
+    can: Option<BridgeReport>,
+    controller: Option<ControllerReport>,
+    fatigue: FatigueReport,
+}
+
+/// The run's report from what its threads returned: each touchdown's damage matched to its
+/// drop, the bridge's heartbeat figures on the drop report, the scenario's verdict.
+fn assemble_report(
+    scenario: &Scenario,
+    options: &RunOptions,
+    end: &SolverEnd,
+    logged: &LoggerReport,
+    threads: Threads,
+) -> RunReport {
     let mut report = RunReport {
         scenario: scenario.name.clone(),
         sim_time_s: end.emulator.state().time_s,
         interrupted_by: end.interrupted_by.map(signal_name),
-        realtime_warnings: end.realtime_warnings,
+        realtime_warnings: end.realtime_warnings.clone(),
         timing: end.timing,
         log: LogFigures {
             path: options.log_path.display().to_string(),
@@ -480,13 +490,13 @@ pub fn run(
         },
         shm: ShmFigures {
             dropped: end.publish_dropped,
-            ..shm
+            ..threads.shm
         },
         drop: end.emulator.report(),
-        can,
-        controller,
+        can: threads.can,
+        controller: threads.controller,
         verdict: None,
-        fatigue,
+        fatigue: threads.fatigue,
         error: end
             .loop_error
             .as_ref()
@@ -513,28 +523,73 @@ pub fn run(
             options.can.is_some(),
         ));
     }
-    let summary = serde_json::to_value(&report).unwrap_or(serde_json::Value::Null);
-    let stats = logged.log.finish(&summary);
-    match stats {
-        Ok(s) => {
-            report.log.messages = s.messages;
-            report.log.bytes = s.bytes;
-        }
-        Err(e) => {
-            // What did reach the file, for `touchdown log recover`.
-            report.log.bytes = std::fs::metadata(&options.log_path).map_or(0, |m| m.len());
-            report.log.error.get_or_insert_with(|| e.to_string());
-        }
-    }
-    let cause = match (end.loop_error, end.error) {
-        (Some(e), _) => RunError::Loop(e),
-        (None, Some(e)) => RunError::Model(e),
-        (None, None) => return Ok(report),
-    };
-    Err(RunError::Stopped {
-        cause: Box::new(cause),
-        report: Box::new(report),
-    })
+    report
+}
+
+/// Starts the thread that puts the state on shared memory.
+fn spawn_publisher(
+    instance: String,
+    samples: Receiver<StateSample>,
+) -> Result<thread::JoinHandle<ShmFigures>, RunError> {
+    thread::Builder::new()
+        .name("touchdown-publisher".into())
+        .spawn(move || publish_loop(&instance, &samples))
+        .map_err(|cause| RunError::Os {
+            what: "starting the publisher thread",
+            cause,
+        })
+}
+
+/// Starts the inner-race fatigue count, in the background: its queue holds 0.4 s of steps, so
+/// it may lag; the bridge may not.
+fn spawn_fatigue(
+    counter: ReducedFatigue,
+    steps: Receiver<FatigueStep>,
+    outputs: FatigueOutputs,
+) -> Result<thread::JoinHandle<FatigueReport>, RunError> {
+    thread::Builder::new()
+        .name("touchdown-fatigue".into())
+        .spawn(move || {
+            run_in_background();
+            count_fatigue(counter, &steps, &outputs)
+        })
+        .map_err(|cause| RunError::Os {
+            what: "starting the fatigue thread",
+            cause,
+        })
+}
+
+/// What the CAN bridge's thread is started with.
+struct BridgeSetup {
+    bus: CanBus,
+    protocol: Protocol,
+    settings: BridgeSettings,
+    channels: BridgeChannels,
+    speed_rpm: f64,
+}
+
+/// Starts the CAN bridge's thread (with the reference controller on the in-process bus) below
+/// the solver's priority and above everything else: feedback and heartbeats keep their timing
+/// when the machine is busy (refused without privileges, like the solver's).
+fn spawn_bridge(
+    b: BridgeSetup,
+    solver_priority: Option<i32>,
+) -> Result<thread::JoinHandle<(BridgeReport, Option<ControllerReport>)>, RunError> {
+    let priority = solver_priority.map(|p| (p - 10).max(1));
+    thread::Builder::new()
+        .name("touchdown-can".into())
+        .spawn(move || {
+            apply_realtime(&RealtimeRequest {
+                fifo_priority: priority,
+                lock_memory: false,
+                cpu: None,
+            });
+            bridge_thread(&b.bus, &b.protocol, &b.settings, &b.channels, b.speed_rpm)
+        })
+        .map_err(|cause| RunError::Os {
+            what: "starting the CAN bridge thread",
+            cause,
+        })
 }
 
 /// The solver thread's ends of the queues.
@@ -570,7 +625,7 @@ fn solve<C: Clock>(
         commands,
         overruns,
     } = queues;
-    let period_ns = (1e9 / rt.rate_hz).round() as u64;
+    let period_ns = rt.step_period_ns();
     let mut lp = FixedStepLoop::new(period_ns, rt.overrun);
     let mut compute = Histogram::new((100 * period_ns).max(10_000_000));
     let mut outbox = QueueOutbox {
@@ -582,7 +637,7 @@ fn solve<C: Clock>(
     let mut fatigue_dropped = 0u64;
     let feedback_every = u64::from(rt.can_feedback_every_steps);
     let mut power_good = true;
-    let mut contact_sent = false;
+    let mut touchdown = None;
     let mut error = None;
     let mut interrupted_by = None;
     let steps = emulator.steps();
@@ -612,6 +667,8 @@ fn solve<C: Clock>(
             return StepOutcome::Stop;
         }
         let step = emulator.fatigue_step();
+        let touchdown_opened = step.touchdown.is_some() && touchdown.is_none();
+        touchdown = step.touchdown;
         let handed = if fatigue_waits {
             fatigue.send(step).is_ok()
         } else {
@@ -628,19 +685,14 @@ fn solve<C: Clock>(
             outbox.send(LogRecord::State(*sample));
         }
         if let Some(tx) = &feedback {
-            // Every feedback period; at once when power-good changes, and when a contact
-            // begins that the last sample sent did not show (at most once a period more): the
-            // controller's reaction to either is timed from the step it happened.
+            // Every feedback period; at once when power-good changes and when a touchdown
+            // opens (a drop's first contact): a scenario times the controller's reaction to
+            // either from the step it happened.
             let pg = sample.flags & flags::POWER_GOOD != 0;
-            let contact = sample.flags & (flags::CONTACT_A | flags::CONTACT_B) != 0;
-            if sample.step.is_multiple_of(feedback_every)
-                || pg != power_good
-                || (contact && !contact_sent)
+            if (sample.step.is_multiple_of(feedback_every) || pg != power_good || touchdown_opened)
+                && tx.try_send(*sample).is_err()
             {
-                if tx.try_send(*sample).is_err() {
-                    feedback_dropped += 1;
-                }
-                contact_sent = contact;
+                feedback_dropped += 1;
             }
             power_good = pg;
             overruns.store(info.overruns, Ordering::Relaxed);

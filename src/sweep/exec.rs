@@ -1,14 +1,37 @@
 //! Running one case: its drop on the plan's model, the summary, the result file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::SweepError;
 use super::plan::{Case, Sweep};
 use super::result::{CaseRecord, Provenance, mcap_file, temporary_path};
+use crate::log::LogError;
 use crate::log::drop_log::DropLog;
-use crate::sim::offline::{DropModel, run_drop};
+use crate::sim::offline::{DropModel, OfflineDropError, run_drop};
 use crate::sim::trace::DropSummary;
+
+/// Why a case's drop did not run to its summary (kept as text in its failed result file).
+#[derive(Debug, thiserror::Error)]
+pub enum CaseDropError {
+    /// The case's configuration has no `[drop]` section.
+    #[error("the configuration has no [drop] section")]
+    NoDrop,
+    /// The drop failed.
+    #[error(transparent)]
+    Drop(#[from] OfflineDropError),
+    /// Its log could not be written.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// Its log's folder could not be made, or the finished log not renamed into place.
+    #[error("{}: {cause}", path.display())]
+    Io {
+        /// The folder or file.
+        path: PathBuf,
+        /// Why.
+        cause: std::io::Error,
+    },
+}
 
 /// Runs the drop of `case` in `model`; with `mcap`, logs it there (written under a temporary
 /// name and renamed when finished). `on_progress` gets the simulated time as the drop
@@ -18,34 +41,35 @@ pub fn run_case_drop(
     case: &Case,
     mcap: Option<&Path>,
     mut on_progress: impl FnMut(f64),
-) -> Result<DropSummary, String> {
+) -> Result<DropSummary, CaseDropError> {
     let config = &case.config;
-    let drop = config
-        .drop
-        .as_ref()
-        .ok_or("the configuration has no [drop] section")?;
+    let drop = config.drop.as_ref().ok_or(CaseDropError::NoDrop)?;
     let Some(path) = mcap else {
-        return run_drop(config, drop, model, |sample, _| {
+        return Ok(run_drop(config, drop, model, |sample, _| {
             on_progress(sample.time_s);
             true
-        })
-        .map_err(|e| e.to_string());
+        })?);
     };
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|cause| CaseDropError::Io {
+            path: dir.to_path_buf(),
+            cause,
+        })?;
     }
     let tmp = temporary_path(path);
     let fluid_inertia = config.sfd.as_ref().is_some_and(|s| s.fluid_inertia);
-    let mut log =
-        DropLog::create(&tmp, config, drop, fluid_inertia, model).map_err(|e| e.to_string())?;
+    let mut log = DropLog::create(&tmp, config, drop, fluid_inertia, model)?;
     let logged = run_drop(config, drop, model, |sample, events| {
         on_progress(sample.time_s);
         log.record(sample, events)
     })
-    .map_err(|e| e.to_string())
+    .map_err(CaseDropError::from)
     .and_then(|summary| {
-        log.finish(&summary).map_err(|e| e.to_string())?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+        log.finish(&summary)?;
+        std::fs::rename(&tmp, path).map_err(|cause| CaseDropError::Io {
+            path: path.to_path_buf(),
+            cause,
+        })?;
         Ok(summary)
     });
     if logged.is_err() {
@@ -68,7 +92,7 @@ pub fn run_case(
     let started = Instant::now();
     let mcap = sweep.keep_mcap.then(|| mcap_file(dir, case.index));
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_case_drop(sweep.model, case, mcap.as_deref(), on_progress)
+        run_case_drop(sweep.model, case, mcap.as_deref(), on_progress).map_err(|e| e.to_string())
     }))
     .unwrap_or_else(|panic| {
         let what = panic

@@ -278,6 +278,361 @@ fn resolve(
     })
 }
 
+/// A plan's invalid value at `key` of the plan file.
+fn invalid(plan: &Path, key: &str, reason: String) -> SweepError {
+    SweepError::Invalid {
+        plan: plan.to_path_buf(),
+        key: key.to_string(),
+        reason,
+    }
+}
+
+/// A random axis: its index and its distribution between `min` and `max`.
+type RandomAxis = (usize, f64, f64, Distribution);
+
+/// The plan's name: its `name`, else the file's stem; letters, digits, `-`, `_` or `.`.
+fn plan_name(file: &PlanFile, plan: &Path) -> Result<String, SweepError> {
+    let name = match &file.name {
+        Some(n) => n.clone(),
+        None => plan
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    };
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+    {
+        return Err(invalid(
+            plan,
+            "name",
+            format!("\"{name}\" must be letters, digits, `-`, `_` or `.`"),
+        ));
+    }
+    Ok(name)
+}
+
+/// The base machine as a TOML tree, with the sections the plan's model needs.
+fn base_tree(file: &PlanFile, plan: &Path) -> Result<toml::Value, SweepError> {
+    let base_config = if file.base == "paper" {
+        MachineConfig::paper()
+    } else {
+        let dir = plan.parent().unwrap_or(Path::new(""));
+        MachineConfig::load(&dir.join(&file.base))
+    }
+    .map_err(|cause: ConfigError| SweepError::Base {
+        plan: plan.to_path_buf(),
+        cause,
+    })?;
+    for (section, present) in [
+        ("drop", base_config.drop.is_some()),
+        ("auxiliary_bearing", base_config.auxiliary_bearing.is_some()),
+        (
+            "amb",
+            file.model == DropModel::HighFidelity || base_config.amb.is_some(),
+        ),
+    ] {
+        if !present {
+            return Err(invalid(
+                plan,
+                "base",
+                format!("the base configuration has no [{section}] section, which the model needs"),
+            ));
+        }
+    }
+    toml::Value::try_from(&base_config)
+        .map_err(|e| invalid(plan, "base", format!("cannot be written as TOML: {e}")))
+}
+
+/// The base with the plan's fixed settings (`[set]`) applied, each checked alone and all
+/// together; and the paths they set, with their origin.
+fn fixed_settings(
+    file: &PlanFile,
+    plan: &Path,
+    base: &toml::Value,
+) -> Result<(toml::Value, Vec<(String, String)>), SweepError> {
+    let mut fixed = Vec::new();
+    flatten("", &file.set, &mut fixed);
+    let mut paths: Vec<(String, String)> = Vec::new(); // (path, origin)
+    let mut fixed_paths = Vec::new();
+    for (key, value) in &fixed {
+        let p = ParamPath::parse(key).map_err(|r| invalid(plan, "set", r.to_string()))?;
+        if has_datetime(value) {
+            return Err(invalid(
+                plan,
+                "set",
+                format!("{key}: dates are not parameters"),
+            ));
+        }
+        paths.push((key.clone(), "set".into()));
+        fixed_paths.push((p, value.clone()));
+    }
+    let fixed_assignments: Vec<Override> = fixed_paths
+        .iter()
+        .map(|(p, v)| Override {
+            origin: "set".into(),
+            path: p.clone(),
+            value: v.clone(),
+        })
+        .collect();
+    for a in &fixed_assignments {
+        resolve(plan, base, std::slice::from_ref(a))?;
+    }
+    resolve(plan, base, &fixed_assignments)?;
+    let mut with_fixed = base.clone();
+    for a in &fixed_assignments {
+        a.path
+            .set(&mut with_fixed, a.value.clone())
+            .map_err(|r| invalid(plan, "set", r.to_string()))?;
+    }
+    Ok((with_fixed, paths))
+}
+
+/// The plan's axes, each value checked on the base with the fixed settings; their paths with
+/// their origins; the random axes.
+#[allow(clippy::type_complexity)]
+fn parse_axes(
+    file: &PlanFile,
+    plan: &Path,
+    with_fixed: &toml::Value,
+    paths: &mut Vec<(String, String)>,
+) -> Result<(Vec<Axis>, Vec<(ParamPath, String)>, Vec<RandomAxis>), SweepError> {
+    if file.axes.is_empty() {
+        return Err(invalid(
+            plan,
+            "axes",
+            "the plan has no [[axes]]: a sweep needs at least one".into(),
+        ));
+    }
+    let mut axes = Vec::new();
+    let mut axis_paths = Vec::new();
+    let mut random: Vec<RandomAxis> = Vec::new();
+    for (i, a) in file.axes.iter().enumerate() {
+        let label = format!("axes[{i}]");
+        let p = ParamPath::parse(&a.path)
+            .map_err(|r| invalid(plan, &format!("{label}.path"), r.to_string()))?;
+        if let Some((_, origin)) = paths.iter().find(|(q, _)| q == &a.path) {
+            return Err(invalid(
+                plan,
+                &format!("{label}.path"),
+                format!("{} is already set by {origin}", a.path),
+            ));
+        }
+        paths.push((a.path.clone(), label.clone()));
+        let empty = || SweepError::EmptyAxis {
+            plan: plan.to_path_buf(),
+            axis: label.clone(),
+            path: a.path.clone(),
+        };
+        let (kind, values) = match (&a.values, &a.range, &a.random) {
+            (Some(v), None, None) => {
+                if v.is_empty() {
+                    return Err(empty());
+                }
+                if v.iter().any(has_datetime) {
+                    return Err(invalid(
+                        plan,
+                        &format!("{label}.values"),
+                        "dates are not parameters".into(),
+                    ));
+                }
+                (AxisKind::Values, v.clone())
+            }
+            (None, Some(r), None) => {
+                if r.count == 0 {
+                    return Err(empty());
+                }
+                (AxisKind::Range, range_values(plan, &label, r)?)
+            }
+            (None, None, Some(r)) => {
+                let key = format!("{label}.random");
+                if !(r.min.is_finite() && r.max.is_finite() && r.min <= r.max) {
+                    return Err(invalid(
+                        plan,
+                        &key,
+                        format!("needs finite min <= max, got {} and {}", r.min, r.max),
+                    ));
+                }
+                if r.distribution == Distribution::LogUniform && r.min <= 0.0 {
+                    return Err(invalid(
+                        plan,
+                        &key,
+                        format!("log_uniform needs min > 0, got {}", r.min),
+                    ));
+                }
+                random.push((i, r.min, r.max, r.distribution));
+                // Checked with its lower end; the cases check every sample.
+                (AxisKind::Random, vec![toml::Value::Float(r.min)])
+            }
+            _ => {
+                return Err(invalid(
+                    plan,
+                    &label,
+                    "give exactly one of values, range or random".into(),
+                ));
+            }
+        };
+        for v in &values {
+            resolve(
+                plan,
+                with_fixed,
+                &[Override {
+                    origin: label.clone(),
+                    path: p.clone(),
+                    value: v.clone(),
+                }],
+            )?;
+        }
+        axes.push(Axis {
+            path: a.path.clone(),
+            kind,
+            values,
+        });
+        axis_paths.push((p, label));
+    }
+    Ok((axes, axis_paths, random))
+}
+
+/// The Monte-Carlo samples of the random axes (`[monte_carlo]`), drawn into their values; the
+/// sample count (0 without random axes).
+fn sample_random_axes(
+    file: &PlanFile,
+    plan: &Path,
+    axes: &mut [Axis],
+    random: &[RandomAxis],
+) -> Result<usize, SweepError> {
+    let samples = match (&file.monte_carlo, random.is_empty()) {
+        (None, true) => 0,
+        (Some(_), true) => {
+            return Err(invalid(
+                plan,
+                "monte_carlo",
+                "there is no random axis to sample".into(),
+            ));
+        }
+        (None, false) => {
+            return Err(invalid(
+                plan,
+                "monte_carlo",
+                format!(
+                    "axes[{}] is random: the plan needs [monte_carlo] with samples and seed",
+                    random[0].0
+                ),
+            ));
+        }
+        (Some(mc), false) => {
+            if mc.samples == 0 {
+                return Err(invalid(
+                    plan,
+                    "monte_carlo.samples",
+                    "must be at least 1".into(),
+                ));
+            }
+            for &(i, ..) in random {
+                axes[i].values.clear();
+            }
+            let mut rng = SplitMix64::new(mc.seed);
+            for _ in 0..mc.samples {
+                for &(i, min, max, distribution) in random {
+                    let u = rng.next_unit();
+                    let x = match distribution {
+                        Distribution::Uniform => min + (max - min) * u,
+                        Distribution::LogUniform => (min.ln() + (max.ln() - min.ln()) * u).exp(),
+                    };
+                    axes[i].values.push(toml::Value::Float(x));
+                }
+            }
+            mc.samples
+        }
+    };
+    Ok(samples)
+}
+
+/// Every case: the grid of the value and range axes, each combination with every sample of
+/// the random axes (the sample innermost), validated.
+fn expand_cases(
+    plan: &Path,
+    model: DropModel,
+    with_fixed: &toml::Value,
+    axes: &[Axis],
+    axis_paths: &[(ParamPath, String)],
+    random: &[RandomAxis],
+    samples: usize,
+) -> Result<Vec<Case>, SweepError> {
+    let grid: Vec<usize> = (0..axes.len())
+        .filter(|&i| axes[i].kind != AxisKind::Random)
+        .collect();
+    let count = grid
+        .iter()
+        .try_fold(samples.max(1), |n, &i| n.checked_mul(axes[i].values.len()))
+        .filter(|&n| n <= MAX_CASES)
+        .ok_or_else(|| {
+            invalid(
+                plan,
+                "axes",
+                format!("the plan expands to more than {MAX_CASES} cases"),
+            )
+        })?;
+    let mut cases = Vec::with_capacity(count);
+    for index in 0..count {
+        // Mixed radix: the sample innermost, then the last grid axis, ..., the first.
+        let mut rest = index;
+        let sample = if samples > 0 {
+            let s = rest % samples;
+            rest /= samples;
+            s
+        } else {
+            0
+        };
+        let mut pick = vec![0usize; axes.len()];
+        for &i in grid.iter().rev() {
+            let n = axes[i].values.len();
+            pick[i] = rest % n;
+            rest /= n;
+        }
+        for &(i, ..) in random {
+            pick[i] = sample;
+        }
+        let assignments: Vec<Override> = axis_paths
+            .iter()
+            .zip(axes)
+            .zip(&pick)
+            .map(|(((p, label), axis), &k)| Override {
+                origin: label.clone(),
+                path: p.clone(),
+                value: axis.values[k].clone(),
+            })
+            .collect();
+        let parameters: Vec<(String, serde_json::Value)> = assignments
+            .iter()
+            .map(|a| (a.path.to_string(), to_json(&a.value)))
+            .collect();
+        let config = resolve(plan, with_fixed, &assignments).map_err(|e| {
+            let reason = match e {
+                SweepError::BadValue { reason, .. } | SweepError::UnknownPath { reason, .. } => {
+                    reason
+                }
+                other => other.to_string(),
+            };
+            SweepError::BadCase {
+                plan: plan.to_path_buf(),
+                index,
+                parameters: parameters_text(&parameters),
+                reason,
+            }
+        })?;
+        let hash = case_hash(model, &parameters, &config);
+        cases.push(Case {
+            index,
+            parameters,
+            config,
+            hash,
+        });
+    }
+    Ok(cases)
+}
+
 fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in table {
         let key = if prefix.is_empty() {
@@ -417,292 +772,21 @@ impl Sweep {
     pub fn from_toml_str(text: &str, plan: &Path) -> Result<Self, SweepError> {
         let file: PlanFile =
             parse_toml(text, &Source::File(plan.to_path_buf())).map_err(SweepError::Parse)?;
-        let invalid = |key: &str, reason: String| SweepError::Invalid {
-            plan: plan.to_path_buf(),
-            key: key.to_string(),
-            reason,
-        };
-        let name = match &file.name {
-            Some(n) => n.clone(),
-            None => plan
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-        };
-        if name.is_empty()
-            || !name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        {
-            return Err(invalid(
-                "name",
-                format!("\"{name}\" must be letters, digits, `-`, `_` or `.`"),
-            ));
-        }
+        let name = plan_name(&file, plan)?;
         check_slurm(plan, &file.slurm)?;
-
-        let base_config = if file.base == "paper" {
-            MachineConfig::paper()
-        } else {
-            let dir = plan.parent().unwrap_or(Path::new(""));
-            MachineConfig::load(&dir.join(&file.base))
-        }
-        .map_err(|cause: ConfigError| SweepError::Base {
-            plan: plan.to_path_buf(),
-            cause,
-        })?;
-        for (section, present) in [
-            ("drop", base_config.drop.is_some()),
-            ("auxiliary_bearing", base_config.auxiliary_bearing.is_some()),
-            (
-                "amb",
-                file.model == DropModel::HighFidelity || base_config.amb.is_some(),
-            ),
-        ] {
-            if !present {
-                return Err(invalid(
-                    "base",
-                    format!(
-                        "the base configuration has no [{section}] section, which the model needs"
-                    ),
-                ));
-            }
-        }
-        let base = toml::Value::try_from(&base_config)
-            .map_err(|e| invalid("base", format!("cannot be written as TOML: {e}")))?;
-
-        // Fixed settings.
-        let mut fixed = Vec::new();
-        flatten("", &file.set, &mut fixed);
-        let mut paths: Vec<(String, String)> = Vec::new(); // (path, origin)
-        let mut fixed_paths = Vec::new();
-        for (key, value) in &fixed {
-            let p = ParamPath::parse(key).map_err(|r| invalid("set", r.to_string()))?;
-            if has_datetime(value) {
-                return Err(invalid("set", format!("{key}: dates are not parameters")));
-            }
-            paths.push((key.clone(), "set".into()));
-            fixed_paths.push((p, value.clone()));
-        }
-        let fixed_assignments: Vec<Override> = fixed_paths
-            .iter()
-            .map(|(p, v)| Override {
-                origin: "set".into(),
-                path: p.clone(),
-                value: v.clone(),
-            })
-            .collect();
-        for a in &fixed_assignments {
-            resolve(plan, &base, std::slice::from_ref(a))?;
-        }
-        resolve(plan, &base, &fixed_assignments)?;
-        let mut with_fixed = base.clone();
-        for a in &fixed_assignments {
-            a.path
-                .set(&mut with_fixed, a.value.clone())
-                .map_err(|r| invalid("set", r.to_string()))?;
-        }
-
-        // Axes.
-        if file.axes.is_empty() {
-            return Err(invalid(
-                "axes",
-                "the plan has no [[axes]]: a sweep needs at least one".into(),
-            ));
-        }
-        let mut axes = Vec::new();
-        let mut axis_paths = Vec::new();
-        let mut random: Vec<(usize, f64, f64, Distribution)> = Vec::new();
-        for (i, a) in file.axes.iter().enumerate() {
-            let label = format!("axes[{i}]");
-            let p = ParamPath::parse(&a.path)
-                .map_err(|r| invalid(&format!("{label}.path"), r.to_string()))?;
-            if let Some((_, origin)) = paths.iter().find(|(q, _)| q == &a.path) {
-                return Err(invalid(
-                    &format!("{label}.path"),
-                    format!("{} is already set by {origin}", a.path),
-                ));
-            }
-            paths.push((a.path.clone(), label.clone()));
-            let empty = || SweepError::EmptyAxis {
-                plan: plan.to_path_buf(),
-                axis: label.clone(),
-                path: a.path.clone(),
-            };
-            let (kind, values) = match (&a.values, &a.range, &a.random) {
-                (Some(v), None, None) => {
-                    if v.is_empty() {
-                        return Err(empty());
-                    }
-                    if v.iter().any(has_datetime) {
-                        return Err(invalid(
-                            &format!("{label}.values"),
-                            "dates are not parameters".into(),
-                        ));
-                    }
-                    (AxisKind::Values, v.clone())
-                }
-                (None, Some(r), None) => {
-                    if r.count == 0 {
-                        return Err(empty());
-                    }
-                    (AxisKind::Range, range_values(plan, &label, r)?)
-                }
-                (None, None, Some(r)) => {
-                    let key = format!("{label}.random");
-                    if !(r.min.is_finite() && r.max.is_finite() && r.min <= r.max) {
-                        return Err(invalid(
-                            &key,
-                            format!("needs finite min <= max, got {} and {}", r.min, r.max),
-                        ));
-                    }
-                    if r.distribution == Distribution::LogUniform && r.min <= 0.0 {
-                        return Err(invalid(
-                            &key,
-                            format!("log_uniform needs min > 0, got {}", r.min),
-                        ));
-                    }
-                    random.push((i, r.min, r.max, r.distribution));
-                    // Checked with its lower end; the cases check every sample.
-                    (AxisKind::Random, vec![toml::Value::Float(r.min)])
-                }
-                _ => {
-                    return Err(invalid(
-                        &label,
-                        "give exactly one of values, range or random".into(),
-                    ));
-                }
-            };
-            for v in &values {
-                resolve(
-                    plan,
-                    &with_fixed,
-                    &[Override {
-                        origin: label.clone(),
-                        path: p.clone(),
-                        value: v.clone(),
-                    }],
-                )?;
-            }
-            axes.push(Axis {
-                path: a.path.clone(),
-                kind,
-                values,
-            });
-            axis_paths.push((p, label));
-        }
-
-        // Monte-Carlo samples.
-        let samples = match (&file.monte_carlo, random.is_empty()) {
-            (None, true) => 0,
-            (Some(_), true) => {
-                return Err(invalid(
-                    "monte_carlo",
-                    "there is no random axis to sample".into(),
-                ));
-            }
-            (None, false) => {
-                return Err(invalid(
-                    "monte_carlo",
-                    format!(
-                        "axes[{}] is random: the plan needs [monte_carlo] with samples and seed",
-                        random[0].0
-                    ),
-                ));
-            }
-            (Some(mc), false) => {
-                if mc.samples == 0 {
-                    return Err(invalid("monte_carlo.samples", "must be at least 1".into()));
-                }
-                for &(i, ..) in &random {
-                    axes[i].values.clear();
-                }
-                let mut rng = SplitMix64::new(mc.seed);
-                for _ in 0..mc.samples {
-                    for &(i, min, max, distribution) in &random {
-                        let u = rng.next_unit();
-                        let x = match distribution {
-                            Distribution::Uniform => min + (max - min) * u,
-                            Distribution::LogUniform => {
-                                (min.ln() + (max.ln() - min.ln()) * u).exp()
-                            }
-                        };
-                        axes[i].values.push(toml::Value::Float(x));
-                    }
-                }
-                mc.samples
-            }
-        };
-
-        // Cases.
-        let grid: Vec<usize> = (0..axes.len())
-            .filter(|&i| axes[i].kind != AxisKind::Random)
-            .collect();
-        let count = grid
-            .iter()
-            .try_fold(samples.max(1), |n, &i| n.checked_mul(axes[i].values.len()))
-            .filter(|&n| n <= MAX_CASES)
-            .ok_or_else(|| {
-                invalid(
-                    "axes",
-                    format!("the plan expands to more than {MAX_CASES} cases"),
-                )
-            })?;
-        let mut cases = Vec::with_capacity(count);
-        for index in 0..count {
-            // Mixed radix: the sample innermost, then the last grid axis, ..., the first.
-            let mut rest = index;
-            let sample = if samples > 0 {
-                let s = rest % samples;
-                rest /= samples;
-                s
-            } else {
-                0
-            };
-            let mut pick = vec![0usize; axes.len()];
-            for &i in grid.iter().rev() {
-                let n = axes[i].values.len();
-                pick[i] = rest % n;
-                rest /= n;
-            }
-            for &(i, ..) in &random {
-                pick[i] = sample;
-            }
-            let assignments: Vec<Override> = axis_paths
-                .iter()
-                .zip(&axes)
-                .zip(&pick)
-                .map(|(((p, label), axis), &k)| Override {
-                    origin: label.clone(),
-                    path: p.clone(),
-                    value: axis.values[k].clone(),
-                })
-                .collect();
-            let parameters: Vec<(String, serde_json::Value)> = assignments
-                .iter()
-                .map(|a| (a.path.to_string(), to_json(&a.value)))
-                .collect();
-            let config = resolve(plan, &with_fixed, &assignments).map_err(|e| {
-                let reason = match e {
-                    SweepError::BadValue { reason, .. }
-                    | SweepError::UnknownPath { reason, .. } => reason,
-                    other => other.to_string(),
-                };
-                SweepError::BadCase {
-                    plan: plan.to_path_buf(),
-                    index,
-                    parameters: parameters_text(&parameters),
-                    reason,
-                }
-            })?;
-            let hash = case_hash(file.model, &parameters, &config);
-            cases.push(Case {
-                index,
-                parameters,
-                config,
-                hash,
-            });
-        }
+        let base = base_tree(&file, plan)?;
+        let (with_fixed, mut paths) = fixed_settings(&file, plan, &base)?;
+        let (mut axes, axis_paths, random) = parse_axes(&file, plan, &with_fixed, &mut paths)?;
+        let samples = sample_random_axes(&file, plan, &mut axes, &random)?;
+        let cases = expand_cases(
+            plan,
+            file.model,
+            &with_fixed,
+            &axes,
+            &axis_paths,
+            &random,
+            samples,
+        )?;
         Ok(Self {
             name,
             plan: plan.to_path_buf(),

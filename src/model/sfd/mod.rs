@@ -1,5 +1,6 @@
 //! The center-grooved squeeze film damper (paper section 2-3, eq. 1-12).
 //!
+//! - [`closed_form`]: the plain land's damping and added mass, the limits of Fig. 4.
 //! - [`mesh`]: the film unrolled over (circumferential x = Rθ, axial z), linear triangles.
 //! - [`FilmSolver`]: the finite element Reynolds solver (eq. 1-8) with a sparse Cholesky
 //!   factorization whose symbolic analysis is computed once and reused for every film shape.
@@ -10,6 +11,7 @@
 //!
 //! Pure physics: no I/O, no threads.
 
+pub mod closed_form;
 pub mod mesh;
 
 mod film;
