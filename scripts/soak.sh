@@ -3,15 +3,20 @@
 # controller as separate processes on vcan0 (scripts/soak.py has the checks). CYCLES defaults
 # to $TOUCHDOWN_SOAK_CYCLES or 20. Where vcan0 exists (scripts/vcan-up.sh) it runs here;
 # elsewhere in a QEMU guest (rig/vcan-vm.sh). Results in target/soak/: the MCAP log and
-# soak-junit.xml.
+# soak-junit.xml. TOUCHDOWN_BIN=PATH soaks that binary instead of building one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cycles=${1:-${TOUCHDOWN_SOAK_CYCLES:-20}}
-# The features of scripts/test.sh's build (the vcan tests' gate), so that the soak reuses its
-# binary instead of building the crate a second time.
-cargo build --release --quiet --features vcan-tests
+# $TOUCHDOWN_BIN: a binary already built (scripts/test.sh passes the one its tests ran: a
+# `cargo build` after `cargo test` builds the crate again, against dependencies whose features
+# the dev-dependencies do not widen).
+bin=${TOUCHDOWN_BIN:-}
+if [[ -z $bin ]]; then
+	cargo build --release --quiet
+	bin=target/release/touchdown
+fi
 scripts/setup.sh
-cmd=(.venv/bin/python scripts/soak.py --can vcan0 --cycles "$cycles" --out target/soak)
+cmd=(.venv/bin/python scripts/soak.py --can vcan0 --cycles "$cycles" --out target/soak --touchdown "$bin")
 if [[ -e /sys/class/net/vcan0 ]]; then
 	"${cmd[@]}"
 else

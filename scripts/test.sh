@@ -26,7 +26,8 @@ if [[ $status == 0 && ${TOUCHDOWN_SKIP_VCAN:-0} != 1 ]]; then
 	status=${PIPESTATUS[0]}
 fi
 if [[ $status == 0 && ${TOUCHDOWN_SKIP_VCAN:-0} != 1 ]]; then
-	scripts/soak.sh 2>&1 | tee -a "$log"
+	# The binary the tests above ran (cargo test builds it for them).
+	TOUCHDOWN_BIN=target/release/touchdown scripts/soak.sh 2>&1 | tee -a "$log"
 	status=${PIPESTATUS[0]}
 fi
 set -e

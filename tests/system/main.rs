@@ -11,3 +11,4 @@ mod faults_process;
 mod layering;
 mod scenario;
 mod sweep;
+mod validate_cli;

@@ -1,0 +1,145 @@
+//! `touchdown validate-reduced` as a user runs it: the reduced real-time model against the
+//! high-fidelity drop on the paper's fixed and soft supports (section 8), and its drops at
+//! several rotor angles at power loss. Offline runs: they need no real time.
+
+use crate::common;
+
+fn json(text: &str) -> serde_json::Value {
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
+}
+
+/// The inner-race life in drops (eq. 58) of both models within the factor 1.6 that the force
+/// tolerance allows (life ∝ Q^(-m/3), m = 10: 1.15^(10/3) = 1.59).
+fn assert_lives_agree(case: &serde_json::Value) {
+    let life = |model: &str| {
+        case[model]["drops_to_failure"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{model}: no life in {case}"))
+    };
+    let (hf, reduced) = (life("high_fidelity"), life("reduced"));
+    println!(
+        "{}: drops to failure, high fidelity {hf:.3}, reduced {reduced:.3}",
+        case["label"]
+    );
+    assert!(hf > 0.0 && reduced > 0.0);
+    let ratio = reduced / hf;
+    assert!(
+        (1.0 / 1.6..=1.6).contains(&ratio),
+        "life ratio {ratio}: {case}"
+    );
+}
+
+/// The paper's fixed outer race (section 8): a backward whirl and a life of a few drops, which
+/// the reduced model's fatigue count (quasi-static balls, substeps) must reproduce.
+#[test]
+fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_fixed_support() {
+    let out = common::run(&[
+        "validate-reduced",
+        "--cases",
+        "fixed",
+        "--phases",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    let r = json(&out.stdout);
+    let case = &r["cases"][0];
+    assert_eq!(case["label"], "fixed");
+    assert_eq!(case["high_fidelity"]["backward_whirl"], true);
+    assert_eq!(case["reduced"]["backward_whirl"], true);
+    assert_lives_agree(case);
+}
+
+/// `--phases K` drops each case at K rotor angles at power loss: the drops differ (the unbalance
+/// is turned), each model's figures are the medians over them, and the drop count is reported.
+#[test]
+fn validate_reduced_drops_each_case_at_several_rotor_angles() {
+    let out = common::run(&[
+        "validate-reduced",
+        "--cases",
+        "soft",
+        "--phases",
+        "2",
+        "--duration-s",
+        "0.05",
+        "--json",
+    ]);
+    // A 50 ms drop is judged, not required to agree: only the ensemble's bookkeeping is tested.
+    assert!(
+        out.code == 0 || out.code == 1,
+        "{}{}",
+        out.stdout,
+        out.stderr
+    );
+    let r = json(&out.stdout);
+    assert_eq!(r["phases"], 2);
+    assert_eq!(r["high_fidelity_balls"], "dynamic");
+    let case = &r["cases"][0];
+    let drops = case["drops"].as_array().expect("drops");
+    let phase: Vec<f64> = drops
+        .iter()
+        .map(|d| d["phase_deg"].as_f64().expect("phase"))
+        .collect();
+    assert_eq!(phase, [0.0, 180.0]);
+    for model in ["high_fidelity", "reduced"] {
+        let peaks: Vec<f64> = drops
+            .iter()
+            .map(|d| d[model]["max_contact_force_n"].as_f64().expect("peak"))
+            .collect();
+        assert_ne!(
+            peaks[0], peaks[1],
+            "{model}: the rotor angle changed nothing"
+        );
+        let median = case[model]["max_contact_force_n"].as_f64().expect("median");
+        assert!(
+            (median - 0.5 * (peaks[0] + peaks[1])).abs() < 1e-9 * median,
+            "{model}"
+        );
+        let range = &case[model]["max_contact_force_n_range"];
+        assert_eq!(range[0].as_f64(), Some(peaks[0].min(peaks[1])));
+        assert_eq!(range[1].as_f64(), Some(peaks[0].max(peaks[1])));
+    }
+    let bad = common::run(&["validate-reduced", "--phases", "0"]);
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    assert!(bad.stderr.contains("--phases"), "{}", bad.stderr);
+}
+
+/// The reduced model against the high-fidelity drop on the paper's soft-support case (section 8:
+/// outer race on the 1e8 N/m squirrel cage, 0.3 mm gap, 20,000 rpm, the default 1 s drop): the
+/// peak contact force within 15%, the largest penetration within 10%, the life in drops within
+/// a factor 1.6 and the same backward-whirl verdict (the agreement the real-time model is held
+/// to).
+#[test]
+fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_soft_support() {
+    let out = common::run(&[
+        "validate-reduced",
+        "--cases",
+        "soft",
+        "--phases",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(out.code, 0, "{}{}", out.stdout, out.stderr);
+    let r = json(&out.stdout);
+    let case = &r["cases"][0];
+    assert_eq!(case["label"], "soft");
+    let force = case["contact_force_error"].as_f64().expect("force error");
+    let penetration = case["penetration_error"]
+        .as_f64()
+        .expect("penetration error");
+    assert!(force.abs() <= 0.15, "{case}");
+    assert!(penetration.abs() <= 0.10, "{case}");
+    assert_eq!(
+        case["high_fidelity"]["backward_whirl"],
+        case["reduced"]["backward_whirl"]
+    );
+    assert_lives_agree(case);
+    assert_eq!(case["pass"], true);
+    // Both models see the journal land after its free fall through the gap, √(2c/g) = 7.8 ms.
+    for model in ["high_fidelity", "reduced"] {
+        let t = case[model]["first_contact_s"]
+            .as_f64()
+            .expect("first contact");
+        assert!((t - 7.8e-3).abs() < 0.5e-3, "{model}: {t}");
+    }
+}
