@@ -5,10 +5,13 @@
 use super::dbc::{MAX_SIGNALS, MessageKind, MessageLayout, Protocol};
 use super::enums::{CtrlState, EmuState, ShutdownReason};
 
-/// A classic CAN frame as it was on the bus: protocol frames are data frames with an 11-bit
-/// standard id and up to 8 data bytes; anything else a peer sends is kept as it came (and
-/// rejected by [`Protocol::decode`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Most data bytes of a frame: a CAN FD frame's 64.
+pub const MAX_DATA_BYTES: usize = 64;
+
+/// A CAN frame as it was on the bus: protocol frames are classic data frames with an 11-bit
+/// standard id and up to 8 data bytes; anything else a peer sends (CAN FD frames included) is
+/// kept as it came and rejected by [`Protocol::decode`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Frame {
     /// The id: 11 bits, or 29 with `extended`.
     pub id: u32,
@@ -16,17 +19,33 @@ pub struct Frame {
     pub extended: bool,
     /// A remote (RTR) frame: `len` is the requested length, `data` is empty.
     pub remote: bool,
-    /// Data length (bytes in use at the start of `data`); more than 8 is a wrong length.
+    /// A CAN FD frame (never a protocol message: the protocol is classic CAN).
+    pub fd: bool,
+    /// Data length (bytes in use at the start of `data`): up to 8 in a classic frame (more is a
+    /// wrong length), up to 64 in an FD frame.
     pub len: u8,
     /// Data bytes; those past `len` are zero when encoded and ignored when decoded.
-    pub data: [u8; 8],
+    pub data: [u8; MAX_DATA_BYTES],
+}
+
+impl Default for Frame {
+    fn default() -> Self {
+        Frame {
+            id: 0,
+            extended: false,
+            remote: false,
+            fd: false,
+            len: 0,
+            data: [0; MAX_DATA_BYTES],
+        }
+    }
 }
 
 impl Frame {
     /// A data frame with a standard id and the bytes of `data` (at most 8; more are cut).
     pub fn standard(id: u16, data: &[u8]) -> Frame {
         let len = data.len().min(8);
-        let mut bytes = [0u8; 8];
+        let mut bytes = [0u8; MAX_DATA_BYTES];
         bytes[..len].copy_from_slice(&data[..len]);
         Frame {
             id: u32::from(id & 0x7FF),
@@ -36,9 +55,32 @@ impl Frame {
         }
     }
 
-    /// The data bytes in use.
+    /// A CAN FD data frame with a standard id and the bytes of `data` (at most 64; more are
+    /// cut).
+    pub fn fd(id: u16, data: &[u8]) -> Frame {
+        let len = data.len().min(MAX_DATA_BYTES);
+        let mut bytes = [0u8; MAX_DATA_BYTES];
+        bytes[..len].copy_from_slice(&data[..len]);
+        Frame {
+            id: u32::from(id & 0x7FF),
+            fd: true,
+            len: len as u8,
+            data: bytes,
+            ..Frame::default()
+        }
+    }
+
+    /// Most data bytes a frame of its kind carries: 64 for FD, 8 for classic.
+    pub fn max_len(&self) -> u8 {
+        if self.fd { MAX_DATA_BYTES as u8 } else { 8 }
+    }
+
+    /// The data bytes in use (none for a remote frame).
     pub fn payload(&self) -> &[u8] {
-        &self.data[..usize::from(self.len.min(8))]
+        if self.remote {
+            return &[];
+        }
+        &self.data[..usize::from(self.len.min(self.max_len()))]
     }
 }
 
@@ -63,6 +105,14 @@ pub struct Decoded {
 /// Why a frame could not be decoded. Every variant names the frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum DecodeError {
+    /// A CAN FD frame: the protocol is classic CAN.
+    #[error("CAN frame 0x{id:03X}: a CAN FD frame of {len} bytes, the protocol is classic CAN")]
+    Fd {
+        /// The frame's id.
+        id: u32,
+        /// Its length.
+        len: u8,
+    },
     /// No protocol message has this id.
     #[error("CAN frame 0x{id:03X}: unknown id")]
     UnknownId {
@@ -334,8 +384,9 @@ impl Message {
             saturated += u8::from(signal.write(value, &mut bits));
         }
         layout.counter.write(f64::from(counter % 16), &mut bits);
-        let mut data = bits.to_le_bytes();
-        data[usize::from(layout.dlc)..].fill(0);
+        let mut data = [0u8; MAX_DATA_BYTES];
+        data[..usize::from(layout.dlc)]
+            .copy_from_slice(&bits.to_le_bytes()[..usize::from(layout.dlc)]);
         Encoded {
             frame: Frame {
                 id: u32::from(layout.id),
@@ -430,6 +481,12 @@ impl Protocol {
     /// its DBC range is an error naming the frame. The counter is returned, not judged: see
     /// [`CounterTracker`].
     pub fn decode(&self, frame: &Frame) -> Result<Decoded, DecodeError> {
+        if frame.fd {
+            return Err(DecodeError::Fd {
+                id: frame.id,
+                len: frame.len,
+            });
+        }
         let kind = self
             .kind_of(frame.id)
             .filter(|_| !frame.extended)
@@ -449,8 +506,8 @@ impl Protocol {
                 got: frame.len,
             });
         }
-        let mut data = frame.data;
-        data[usize::from(layout.dlc)..].fill(0);
+        let mut data = [0u8; 8];
+        data[..usize::from(layout.dlc)].copy_from_slice(&frame.data[..usize::from(layout.dlc)]);
         let bits = u64::from_le_bytes(data);
         let mut r = Raw {
             layout,
@@ -524,27 +581,51 @@ impl Protocol {
     }
 }
 
-/// What a frame's rolling counter says about the frames before it.
+/// What a frame's rolling counter (4 bits) says about the frames before it, judged against
+/// the highest counter seen of its id. Ahead by 2 to 8 is a gap; behind by 1 to 7 is a frame
+/// that arrives late: reordered if its counter was missing, else repeated. A 4-bit counter
+/// cannot tell a gap of 9 or more frames from a late frame (AUTOSAR E2E profile 1 draws the
+/// same line with its maximum delta counter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CounterCheck {
     /// The first frame of its id: nothing to compare with.
     First,
     /// One more than the last frame's (15 → 0 included).
     InSequence,
-    /// Anything else: frames lost (or repeated, or reordered). The tracker resynchronizes on
-    /// `got`, so one lost frame is one jump.
-    Jump {
+    /// Frames are missing before this one: `missing` of them, counters `expected` to `got` − 1.
+    Gap {
         /// The last frame's counter plus one (modulo 16).
         expected: u8,
         /// This frame's counter.
         got: u8,
+        /// Frames missing.
+        missing: u8,
     },
+    /// A frame counted missing arrives late: reordered on the bus, not lost.
+    Reordered {
+        /// Its counter.
+        got: u8,
+    },
+    /// The counter of a frame already seen: a stuck counter or a duplicated frame.
+    Repeated {
+        /// Its counter.
+        got: u8,
+    },
+}
+
+/// The rolling-counter state of one message id.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct CounterState {
+    /// The highest counter seen (modulo 16), if any.
+    last: Option<u8>,
+    /// Counters counted missing that may still arrive (within 7 behind `last`), one bit each.
+    missing: u16,
 }
 
 /// Tracks the rolling counter of each message id. Fixed size, allocation-free.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct CounterTracker {
-    last: [Option<u8>; MessageKind::ALL.len()],
+    ids: [CounterState; MessageKind::ALL.len()],
 }
 
 impl CounterTracker {
@@ -553,22 +634,44 @@ impl CounterTracker {
         CounterTracker::default()
     }
 
-    /// Notes a decoded frame's counter and classifies it against the last of its id.
+    /// Notes a decoded frame's counter and classifies it against the frames of its id so far.
     pub fn observe(&mut self, decoded: &Decoded) -> CounterCheck {
+        const HALF: u8 = 8;
         let got = decoded.counter & 0xF;
-        let last = &mut self.last[decoded.message.kind() as usize];
-        let check = match *last {
-            None => CounterCheck::First,
-            Some(previous) => {
-                let expected = (previous + 1) & 0xF;
-                if got == expected {
-                    CounterCheck::InSequence
-                } else {
-                    CounterCheck::Jump { expected, got }
-                }
-            }
+        let state = &mut self.ids[decoded.message.kind() as usize];
+        let Some(last) = state.last else {
+            state.last = Some(got);
+            return CounterCheck::First;
         };
-        *last = Some(got);
-        check
+        let ahead = got.wrapping_sub(last) & 0xF;
+        if ahead == 0 || ahead > HALF {
+            // Behind (or equal to) the highest counter: a late frame.
+            let bit = 1u16 << got;
+            return if state.missing & bit != 0 {
+                state.missing &= !bit;
+                CounterCheck::Reordered { got }
+            } else {
+                CounterCheck::Repeated { got }
+            };
+        }
+        let expected = (last + 1) & 0xF;
+        for skipped in 1..ahead {
+            state.missing |= 1 << ((last + skipped) & 0xF);
+        }
+        // Counters 8 or more behind the new highest can no longer be told from ones ahead.
+        for behind in HALF..16 {
+            state.missing &= !(1 << (got.wrapping_sub(behind) & 0xF));
+        }
+        state.missing &= !(1 << got);
+        state.last = Some(got);
+        if ahead == 1 {
+            CounterCheck::InSequence
+        } else {
+            CounterCheck::Gap {
+                expected,
+                got,
+                missing: ahead - 1,
+            }
+        }
     }
 }

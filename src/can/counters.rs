@@ -10,6 +10,8 @@ use super::{CounterCheck, CounterTracker, DecodeError, Decoded, Frame, MessageKi
 /// Frames an endpoint could not use, by reason.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct BadFrames {
+    /// CAN FD frames (the protocol is classic CAN), on any id.
+    pub fd: u64,
     /// No protocol message has the id (extended ids included).
     pub unknown_id: u64,
     /// The length is not the DBC's.
@@ -25,12 +27,18 @@ pub struct BadFrames {
 impl BadFrames {
     /// All bad frames.
     pub fn total(&self) -> u64 {
-        self.unknown_id + self.wrong_length + self.out_of_range + self.remote + self.wrong_direction
+        self.fd
+            + self.unknown_id
+            + self.wrong_length
+            + self.out_of_range
+            + self.remote
+            + self.wrong_direction
     }
 
     /// Counts one decode error.
     pub fn count(&mut self, e: &DecodeError) {
         match e {
+            DecodeError::Fd { .. } => self.fd += 1,
             DecodeError::UnknownId { .. } => self.unknown_id += 1,
             DecodeError::WrongLength { .. } => self.wrong_length += 1,
             DecodeError::OutOfRange { .. } => self.out_of_range += 1,
@@ -52,34 +60,49 @@ pub struct FrameCounters {
     pub tx_by_message: BTreeMap<&'static str, u64>,
     /// Bad frames received.
     pub bad: BadFrames,
-    /// Rolling-counter jumps in received frames.
+    /// Rolling-counter gaps in received frames (frames missing before one).
     pub counter_jumps: u64,
-    /// Frames missing by the rolling counters (each jump counts its distance, modulo 16).
+    /// Frames missing by the rolling counters: each gap's frames, less those that arrived
+    /// late (reordered).
     pub frames_lost_by_counters: u64,
+    /// Frames that arrived after a later one of their id, filling a gap: reordered, not lost.
+    pub counter_reordered: u64,
+    /// Frames whose counter repeats one already seen: a stuck counter or a duplicated frame.
+    pub counter_repeated: u64,
     /// Sends that failed (the frame is not on the bus).
     pub tx_errors: u64,
 }
 
 impl FrameCounters {
-    /// Counts a frame received and classifies its rolling counter; `None` if it is unknown.
+    /// Counts a frame received and classifies its rolling counter; the decode error (counted
+    /// by kind) if it is bad.
     pub fn received(
         &mut self,
         protocol: &Protocol,
         frame: &Frame,
         tracker: &mut CounterTracker,
-    ) -> Result<Decoded, DecodeError> {
+    ) -> Result<(Decoded, CounterCheck), DecodeError> {
         self.rx_frames += 1;
         let name = protocol
             .kind_of(frame.id)
-            .filter(|_| !frame.extended)
+            .filter(|_| !frame.extended && !frame.fd)
             .map_or("other", MessageKind::name);
         *self.rx_by_message.entry(name).or_default() += 1;
         let decoded = protocol.decode(frame).inspect_err(|e| self.bad.count(e))?;
-        if let CounterCheck::Jump { expected, got } = tracker.observe(&decoded) {
-            self.counter_jumps += 1;
-            self.frames_lost_by_counters += u64::from(got.wrapping_sub(expected) & 0xF);
+        let check = tracker.observe(&decoded);
+        match check {
+            CounterCheck::First | CounterCheck::InSequence => {}
+            CounterCheck::Gap { missing, .. } => {
+                self.counter_jumps += 1;
+                self.frames_lost_by_counters += u64::from(missing);
+            }
+            CounterCheck::Reordered { .. } => {
+                self.counter_reordered += 1;
+                self.frames_lost_by_counters = self.frames_lost_by_counters.saturating_sub(1);
+            }
+            CounterCheck::Repeated { .. } => self.counter_repeated += 1,
         }
-        Ok(decoded)
+        Ok((decoded, check))
     }
 
     /// Counts a frame sent.

@@ -1,9 +1,11 @@
 //! What a broken or hostile peer sends: frames that are no valid protocol frame (unknown and
-//! extended ids, wrong lengths, remote frames, enum signals past their value tables), seeded,
+//! extended ids, wrong lengths, remote frames, CAN FD frames, enum signals past their value
+//! tables), seeded,
 //! counted by kind, so that a receiver's bad-frame counters can be checked exactly.
 
 use serde::Serialize;
 
+use super::codec::MAX_DATA_BYTES;
 use super::{Frame, MessageKind, Protocol};
 use crate::rng::SplitMix64;
 
@@ -21,6 +23,8 @@ pub struct TrafficCounts {
     pub remote: u64,
     /// Protocol frames with an enum signal outside its DBC range.
     pub out_of_range: u64,
+    /// CAN FD frames on protocol ids, of every FD length.
+    pub fd: u64,
     /// Frames that failed to send (not on the bus).
     pub send_errors: u64,
 }
@@ -33,6 +37,7 @@ impl TrafficCounts {
             + self.wrong_length
             + self.remote
             + self.out_of_range
+            + self.fd
     }
 }
 
@@ -48,9 +53,12 @@ pub fn malformed(
     rng: &mut SplitMix64,
     counts: &mut TrafficCounts,
 ) -> Frame {
-    let mut data = rng.next_u64().to_le_bytes();
+    let mut data = [0u8; MAX_DATA_BYTES];
+    for chunk in data.chunks_exact_mut(8) {
+        chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
+    }
     let pick = ids[below(rng, ids.len() as u64) as usize];
-    match below(rng, 5) {
+    match below(rng, 6) {
         0 => loop {
             let id = below(rng, 0x800) as u16;
             if !ids.contains(&id) {
@@ -82,6 +90,13 @@ pub fn malformed(
             );
             let len = (dlc + 1 + below(rng, 8) as usize) % 9;
             Frame::standard(pick, &data[..len])
+        }
+        5 => {
+            counts.fd += 1;
+            // The lengths an FD frame can have (ISO 11898-1:2015 DLC 0 to 15).
+            const FD_LENGTHS: [usize; 16] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64];
+            let len = FD_LENGTHS[below(rng, 16) as usize];
+            Frame::fd(pick, &data[..len])
         }
         3 => {
             counts.remote += 1;

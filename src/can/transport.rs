@@ -16,10 +16,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Duration;
 
-use socketcan::{EmbeddedFrame, ExtendedId, Id, StandardId};
+use socketcan::id::FdFlags;
+use socketcan::{CanAnyFrame, CanFdFrame, EmbeddedFrame, ExtendedId, Id, StandardId};
 use tokio::sync::{mpsc, watch};
 
 use super::Frame;
+use super::codec::MAX_DATA_BYTES;
 
 /// An open connection to a bus. Both directions work at once through `&self`.
 pub trait Link: Send + Sync + 'static {
@@ -52,6 +54,30 @@ pub struct SocketCan {
     interface: String,
 }
 
+/// Why a SocketCAN interface cannot be used: bad input, found before a run starts.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum InterfaceError {
+    /// No network interface has the name.
+    #[error("no network interface named {name:?} (none in /sys/class/net; `ip link` lists them)")]
+    NotFound {
+        /// The name given.
+        name: String,
+    },
+    /// The interface is not a CAN interface.
+    #[error(
+        "{name:?} is not a CAN interface (its link type is {link_type}, CAN's is {ARPHRD_CAN})"
+    )]
+    NotCan {
+        /// The name given.
+        name: String,
+        /// Its `ARPHRD_*` link type.
+        link_type: u32,
+    },
+}
+
+/// The link type of CAN interfaces (`ARPHRD_CAN`, linux/if_arp.h).
+const ARPHRD_CAN: u32 = 280;
+
 impl SocketCan {
     /// The interface `interface` (opened later, by [`Transport::open`]).
     pub fn new(interface: &str) -> SocketCan {
@@ -59,11 +85,39 @@ impl SocketCan {
             interface: interface.to_string(),
         }
     }
+
+    /// The interface `interface` if a CAN interface of that name exists now (its link type in
+    /// `/sys/class/net/NAME/type`). A link that fails later is reopened with backoff; a name
+    /// that never was an interface is a user's mistake, said at once.
+    pub fn checked(interface: &str) -> Result<SocketCan, InterfaceError> {
+        let not_found = || InterfaceError::NotFound {
+            name: interface.to_string(),
+        };
+        // An interface name is at most 15 bytes, with no '/' (IFNAMSIZ, net/core/dev.c).
+        if interface.is_empty()
+            || interface.len() > 15
+            || interface.contains('/')
+            || interface.starts_with('.')
+        {
+            return Err(not_found());
+        }
+        let link_type = std::fs::read_to_string(format!("/sys/class/net/{interface}/type"))
+            .map_err(|_| not_found())?;
+        match link_type.trim().parse::<u32>() {
+            Ok(ARPHRD_CAN) => Ok(SocketCan::new(interface)),
+            Ok(link_type) => Err(InterfaceError::NotCan {
+                name: interface.to_string(),
+                link_type,
+            }),
+            Err(_) => Err(not_found()),
+        }
+    }
 }
 
-/// An open SocketCAN raw socket.
+/// An open SocketCAN raw socket that takes CAN FD frames too (`CAN_RAW_FD_FRAMES`), so that an
+/// FD frame on the bus reaches the reader and is counted, not dropped unseen by the kernel.
 pub struct SocketCanLink {
-    socket: socketcan::tokio::CanSocket,
+    socket: socketcan::tokio::CanFdSocket,
 }
 
 impl Transport for SocketCan {
@@ -74,7 +128,7 @@ impl Transport for SocketCan {
     }
 
     fn open(&self) -> io::Result<SocketCanLink> {
-        let socket = socketcan::tokio::CanSocket::open(&self.interface).map_err(|e| {
+        let socket = socketcan::tokio::CanFdSocket::open(&self.interface).map_err(|e| {
             io::Error::new(
                 e.kind(),
                 format!("opening CAN interface {}: {e}", self.interface),
@@ -112,10 +166,10 @@ fn enlarge_receive_buffer(socket: &impl std::os::fd::AsRawFd) {
     }
 }
 
-/// The `socketcan` frame of `frame`.
-pub fn to_socketcan(frame: &Frame) -> io::Result<socketcan::CanFrame> {
+/// The id of `frame` as `socketcan` has it.
+fn socketcan_id(frame: &Frame) -> io::Result<Id> {
     let bad = |what: String| io::Error::new(io::ErrorKind::InvalidInput, what);
-    let id: Id = if frame.extended {
+    Ok(if frame.extended {
         ExtendedId::new(frame.id)
             .ok_or_else(|| bad(format!("0x{:X} is not a 29-bit id", frame.id)))?
             .into()
@@ -125,8 +179,23 @@ pub fn to_socketcan(frame: &Frame) -> io::Result<socketcan::CanFrame> {
             .and_then(StandardId::new)
             .ok_or_else(|| bad(format!("0x{:X} is not an 11-bit id", frame.id)))?
             .into()
-    };
+    })
+}
+
+/// The `socketcan` frame of `frame`: a classic frame, or an FD frame (its length rounded up
+/// to the next length FD has, zero-padded).
+pub fn to_socketcan(frame: &Frame) -> io::Result<CanAnyFrame> {
+    let bad = |what: String| io::Error::new(io::ErrorKind::InvalidInput, what);
+    let id = socketcan_id(frame)?;
     let len = usize::from(frame.len);
+    if frame.fd {
+        return frame
+            .data
+            .get(..len)
+            .and_then(|data| CanFdFrame::with_flags(id, data, FdFlags::empty()))
+            .map(CanAnyFrame::Fd)
+            .ok_or_else(|| bad(format!("an FD frame has at most 64 bytes, not {len}")));
+    }
     let built = if frame.remote {
         socketcan::CanFrame::new_remote(id, len)
     } else {
@@ -135,24 +204,30 @@ pub fn to_socketcan(frame: &Frame) -> io::Result<socketcan::CanFrame> {
             .get(..len)
             .and_then(|data| socketcan::CanFrame::new(id, data))
     };
-    built.ok_or_else(|| bad(format!("a classic frame has at most 8 bytes, not {len}")))
+    built
+        .map(CanAnyFrame::from)
+        .ok_or_else(|| bad(format!("a classic frame has at most 8 bytes, not {len}")))
 }
 
-/// The frame of a `socketcan` frame (error frames keep their error class as the id).
-pub fn from_socketcan(frame: &socketcan::CanFrame) -> Frame {
+/// The frame of a `socketcan` frame, classic or FD (error frames keep their error class as
+/// the id).
+pub fn from_socketcan(frame: &CanAnyFrame) -> Frame {
     let (id, extended) = match frame.id() {
         Id::Standard(s) => (u32::from(s.as_raw()), false),
         Id::Extended(e) => (e.as_raw(), true),
     };
-    let mut data = [0u8; 8];
+    let mut data = [0u8; MAX_DATA_BYTES];
     let payload = frame.data();
-    let n = payload.len().min(8);
+    let n = payload.len().min(MAX_DATA_BYTES);
     data[..n].copy_from_slice(&payload[..n]);
+    let fd = matches!(frame, CanAnyFrame::Fd(_));
+    let len = if fd { n } else { frame.dlc().min(8) };
     Frame {
         id,
         extended,
         remote: frame.is_remote_frame(),
-        len: u8::try_from(frame.dlc().min(8)).unwrap_or(8),
+        fd,
+        len: u8::try_from(len).unwrap_or(8),
         data,
     }
 }
@@ -160,7 +235,7 @@ pub fn from_socketcan(frame: &socketcan::CanFrame) -> Frame {
 impl Link for SocketCanLink {
     async fn send(&self, frame: &Frame) -> io::Result<()> {
         let f = to_socketcan(frame)?;
-        self.socket.write_frame(f).await
+        self.socket.write_frame(&f).await
     }
 
     async fn recv(&self) -> io::Result<Frame> {

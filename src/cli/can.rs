@@ -93,7 +93,7 @@ pub fn run_rig_controller(args: &RigControllerArgs) -> Result<(), CliError> {
         ..Periods::default()
     };
     let supervisor = Supervisor::new(args.speed_rpm, periods, args.fault.0);
-    let transport = SocketCan::new(&args.can);
+    let transport = can_interface(&args.can)?;
     let report = runtime()?.block_on(run_controller(
         &transport,
         &protocol,
@@ -152,10 +152,19 @@ pub struct CanTrafficArgs {
     pub json: bool,
 }
 
+/// The SocketCAN interface `--can` names, if it exists and is a CAN interface: exit 2 at
+/// start otherwise.
+pub(crate) fn can_interface(name: &str) -> Result<SocketCan, CliError> {
+    SocketCan::checked(name).map_err(|e| CliError::Usage {
+        option: "--can",
+        reason: e.to_string(),
+    })
+}
+
 /// Runs `touchdown can-traffic`.
 pub fn run_can_traffic(args: &CanTrafficArgs) -> Result<(), CliError> {
     let protocol = protocol()?;
-    let transport = SocketCan::new(&args.can);
+    let transport = can_interface(&args.can)?;
     let burst = args.burst.max(1);
     let counts = runtime()?.block_on(async {
         let link = transport
@@ -232,6 +241,8 @@ struct BenchFigures {
 pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
     let seconds = positive("--seconds", args.seconds)?;
     let rate = positive("--frames-per-s", args.frames_per_s)?;
+    super::check_output("--out", &args.out)?;
+    let transport = can_interface(&args.can)?;
     let protocol = protocol()?;
     let meta = RunMeta {
         config_toml: String::new(),
@@ -293,7 +304,6 @@ pub fn run_bench_can(args: &BenchCanArgs) -> Result<(), CliError> {
             std::thread::sleep(Duration::from_millis(5));
         }
     });
-    let transport = SocketCan::new(&args.can);
     let settings = BridgeSettings {
         heartbeat_timeout_s: seconds + 1.0,
         ..BridgeSettings::default()

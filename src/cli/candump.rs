@@ -52,6 +52,7 @@ pub struct ImportArgs {
 
 /// Runs `touchdown export`.
 pub fn run_export(args: &ExportArgs) -> Result<(), CliError> {
+    super::check_output("--candump", &args.candump)?;
     let labels = match &args.iface {
         Some(name) => Labels::new(name)?,
         None => Labels::for_bus(can_bus(&args.log)?.as_deref()).map_err(|e| {
@@ -85,6 +86,7 @@ pub fn run_export(args: &ExportArgs) -> Result<(), CliError> {
 
 /// Runs `touchdown import`.
 pub fn run_import(args: &ImportArgs) -> Result<(), CliError> {
+    super::check_output("--out", &args.out)?;
     if let Some(name) = &args.tx_iface
         && (name.is_empty() || name.chars().any(char::is_whitespace))
     {

@@ -192,6 +192,9 @@ pub(crate) fn run_logged(
 
 /// Runs `touchdown drop`.
 pub fn run(args: &DropArgs) -> Result<(), CliError> {
+    if let Some(path) = &args.out {
+        super::check_output("--out", path)?;
+    }
     let base = MachineConfig::load_or_paper(args.config.as_deref())?;
     let Some(drop) = &base.drop else {
         return Err(CliError::Usage {

@@ -7,9 +7,10 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::drop::positive_duration;
-use super::{CliError, print_stdout};
+use super::{CliError, check_output, print_stdout};
 use crate::config::overrides::Override;
 use crate::config::{ConfigError, MachineConfig, Source};
+use crate::emulator::verdict::Status;
 use crate::log::run_log::RunMeta;
 use crate::rig::controller::Fault;
 use crate::runtime::run::{CanBus, RunError, RunOptions, RunReport, run};
@@ -131,6 +132,10 @@ fn read_attachment(path: &std::path::Path) -> Result<(String, Vec<u8>), CliError
 
 /// Runs `touchdown emulate`.
 pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
+    check_output("--out", &args.out)?;
+    if let Some(path) = &args.junit {
+        check_output("--junit", path)?;
+    }
     let base = MachineConfig::load_or_paper(args.config.as_deref())?;
     let mut config = match args.rate_hz {
         Some(r) => base.overridden(&[Override::new("--rate-hz", "rt.rate_hz", &r)?])?,
@@ -186,7 +191,10 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
                     .into(),
             });
         }
-        (Some(iface), _, false) => Some(CanBus::Interface(iface.clone())),
+        (Some(iface), _, false) => {
+            super::can::can_interface(iface)?;
+            Some(CanBus::Interface(iface.clone()))
+        }
         (None, Some(ControllerChoice::Reference) | None, false) => Some(CanBus::Loopback {
             controller: Some(args.fault.0),
         }),
@@ -251,18 +259,32 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             report.log.path
         )));
     }
-    match &report.verdict {
-        Some(v) if !v.pass => Err(CliError::Failed(format!(
+    if let (Some(name), Some(signal)) = (&report.interrupted_by, report.interrupted_signal) {
+        return Err(CliError::Interrupted {
+            name: name.clone(),
+            signal,
+        });
+    }
+    let Some(v) = &report.verdict else {
+        return Ok(());
+    };
+    match v.status {
+        Status::Pass => Ok(()),
+        Status::Fail => Err(CliError::Failed(format!(
             "scenario \"{}\" failed: {}",
             v.scenario,
             v.checks
                 .iter()
-                .filter(|c| !c.pass)
+                .filter(|c| c.exercised && !c.pass)
                 .map(|c| format!("{} (expected {}; got {})", c.name, c.expected, c.actual))
                 .collect::<Vec<_>>()
                 .join("; ")
         ))),
-        _ => Ok(()),
+        Status::Inconclusive => Err(CliError::Inconclusive(format!(
+            "scenario \"{}\" is inconclusive: {}",
+            v.scenario,
+            v.inconclusive.join("; ")
+        ))),
     }
 }
 
@@ -362,12 +384,10 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
         );
     }
     if let Some(v) = &r.verdict {
-        let _ = writeln!(
-            t,
-            "verdict: {} ({})",
-            if v.pass { "PASS" } else { "FAIL" },
-            v.scenario
-        );
+        let _ = writeln!(t, "verdict: {} ({})", v.status.label(), v.scenario);
+        for why in &v.inconclusive {
+            let _ = writeln!(t, "  {why}");
+        }
         if !v.skipped.is_empty() {
             let _ = writeln!(
                 t,
@@ -379,7 +399,11 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
             let _ = writeln!(
                 t,
                 "  {} {}: expected {}; got {}",
-                if c.pass { "ok  " } else { "FAIL" },
+                match (c.exercised, c.pass) {
+                    (true, true) => "ok  ",
+                    (true, false) => "FAIL",
+                    (false, _) => "n/a ",
+                },
                 c.name,
                 c.expected,
                 c.actual

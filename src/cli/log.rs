@@ -66,6 +66,7 @@ pub fn run(command: &LogCommand) -> Result<(), CliError> {
             }
         }
         LogCommand::Recover(args) => {
+            super::check_output("--out", &args.out)?;
             let r = recover(&args.file, &args.out)?;
             print_stdout(&if args.json {
                 json_line(&r)
@@ -132,6 +133,13 @@ fn check_text(c: &LogCheck) -> String {
     if let Some(n) = c.statistics_message_count {
         let _ = writeln!(t, "  summary statistics: {n} messages");
     }
+    for d in &c.skipped {
+        let _ = writeln!(
+            t,
+            "  skipped {} damaged bytes at offset {}: {}",
+            d.lost_bytes, d.offset_bytes, d.reason
+        );
+    }
     if let Some(d) = &c.damage {
         let _ = writeln!(
             t,
@@ -168,25 +176,33 @@ fn recovery_text(r: &Recovery) -> String {
         list(&c.metadata),
         list(&c.attachments)
     );
+    for d in &c.skipped {
+        let _ = writeln!(
+            t,
+            "lost: {} bytes at offset {} (skipped; the messages in them cannot be counted): {}",
+            d.lost_bytes, d.offset_bytes, d.reason
+        );
+    }
     match &c.damage {
         Some(d) => {
             let _ = writeln!(
                 t,
-                "lost: {} of {} bytes, from offset {}: {}{}",
-                r.lost_bytes,
+                "lost: {} of {} bytes, from offset {} to the end: {}{}",
+                d.lost_bytes,
                 c.file_bytes,
                 d.offset_bytes,
                 d.reason,
-                if r.lost_bytes > 0 {
+                if d.lost_bytes > 0 {
                     " (the messages in them cannot be counted)"
                 } else {
                     ""
                 }
             );
         }
-        None => {
+        None if c.skipped.is_empty() => {
             let _ = writeln!(t, "lost: nothing (the input was complete)");
         }
+        None => {}
     }
     t
 }

@@ -1,6 +1,8 @@
 //! The command line: parse, validate, run, map the outcome to an exit code.
 //!
-//! Exit codes: 0 success, 1 a run that failed, 2 bad input (arguments or configuration).
+//! Exit codes: 0 success, 1 a run that failed, 2 bad input (arguments or configuration), 3 a
+//! run whose verdict is INCONCLUSIVE (a check it never exercised), 128 + N a run stopped by
+//! signal N (130 for SIGINT, 143 for SIGTERM).
 
 mod can;
 mod candump;
@@ -37,6 +39,7 @@ pub struct Cli {
 pub enum Command {
     /// The machine emulated in real time: levitated at speed, power lost, the drop and the coast
     /// on the auxiliary bearings; state on shared memory, every run logged to MCAP.
+    #[command(allow_negative_numbers = true)]
     Emulate(emulate::EmulateArgs),
     /// Damped natural frequencies, whirl directions, critical speeds and Campbell tables of the
     /// rotor on its linear supports.
@@ -50,26 +53,32 @@ pub enum Command {
     Plot(plot::PlotArgs),
     /// Squeeze film damper force coefficients over a sweep of effective groove clearance
     /// ratios (paper Fig. 4) and the real-time coefficient table's error.
+    #[command(allow_negative_numbers = true)]
     Sfd(sfd::SfdArgs),
     /// The paper's design studies: supports, damper clearance, fluid inertia; cases in parallel.
     #[command(allow_negative_numbers = true)]
     Study(study::StudyArgs),
     /// The reduced real-time model against the high-fidelity drop on the same cases: peak
     /// contact force, largest penetration and the backward-whirl verdict.
+    #[command(allow_negative_numbers = true)]
     #[command(name = "validate-reduced")]
     ValidateReduced(validate::ValidateArgs),
     /// A running emulator's state, live, from another process over shared memory.
+    #[command(allow_negative_numbers = true)]
     Monitor(monitor::MonitorArgs),
     /// The reference AMB supervisor on a SocketCAN interface: heartbeats, levitation and
     /// amplifier commands, power-loss logic; `--fault` makes it misbehave on purpose.
+    #[command(allow_negative_numbers = true)]
     #[command(name = "rig-controller")]
     RigController(can::RigControllerArgs),
     /// Malformed CAN traffic (unknown ids, wrong lengths, remote frames, out-of-range values)
     /// in bursts, as a broken or hostile peer sends it.
+    #[command(allow_negative_numbers = true)]
     #[command(name = "can-traffic")]
     CanTraffic(can::CanTrafficArgs),
     /// The CAN bridge's throughput on an interface: feedback out and controller frames in at a
     /// given rate each way, lost frames counted.
+    #[command(allow_negative_numbers = true)]
     #[command(name = "bench-can")]
     BenchCan(can::BenchCanArgs),
     /// Design sweeps over parameter axes: on this machine (resumable) or as Slurm job arrays,
@@ -82,6 +91,7 @@ pub enum Command {
     Import(candump::ImportArgs),
     /// A logged run again: its CAN feedback onto a bus with the logged timing (`--can`), or
     /// the model re-run from the log and compared with it byte for byte (`--verify`).
+    #[command(allow_negative_numbers = true)]
     Replay(replay::ReplayArgs),
     /// Run logs: `check` says what an MCAP file holds and whether it is complete, `recover`
     /// rewrites a truncated one (a killed run) as a complete file.
@@ -127,6 +137,17 @@ pub enum CliError {
     /// A run completed but failed its checks.
     #[error("{0}")]
     Failed(String),
+    /// A run completed without showing that its checks hold.
+    #[error("{0}")]
+    Inconclusive(String),
+    /// A signal stopped the run (its log finalized, its report printed).
+    #[error("stopped by {name}: the run is incomplete")]
+    Interrupted {
+        /// The signal's name.
+        name: String,
+        /// Its number.
+        signal: i32,
+    },
     /// A case of a study or a validation failed, or its worker did not return.
     #[error("{command}: case {case}: {reason}")]
     Case {
@@ -180,9 +201,14 @@ impl From<crate::sweep::SweepError> for CliError {
 }
 
 impl CliError {
-    /// 2 for bad input, 1 for a failed run.
+    /// 2 for bad input, 1 for a failed run, 3 for an inconclusive one, 128 + N for a run
+    /// stopped by signal N.
     pub fn exit_code(&self) -> u8 {
         match self {
+            CliError::Inconclusive(_) => 3,
+            CliError::Interrupted { signal, .. } => {
+                u8::try_from(128 + signal.clamp(&1, &127)).unwrap_or(1)
+            }
             CliError::Config(_) | CliError::Override(_) | CliError::Usage { .. } => 2,
             CliError::Sfd(crate::model::sfd::SfdError::Config(_)) => 2,
             CliError::OfflineDrop(crate::sim::offline::OfflineDropError::Film(
@@ -192,6 +218,9 @@ impl CliError {
             CliError::Candump(e) if e.is_bad_input() => 2,
             CliError::Send(e) if e.is_bad_input() => 2,
             CliError::Verify(crate::replay::verify::VerifyError::Incomplete { .. }) => 2,
+            CliError::Verify(crate::replay::verify::VerifyError::Log(e)) if e.is_bad_input() => 2,
+            CliError::Log(e) if e.is_bad_input() => 2,
+            CliError::Read { .. } => 2,
             CliError::Recover(
                 crate::log::recover::RecoverError::Incomplete { .. }
                 | crate::log::recover::RecoverError::SameFile { .. },
@@ -214,7 +243,6 @@ impl CliError {
             | CliError::Send(_)
             | CliError::Verify(_)
             | CliError::Recover(_)
-            | CliError::Read { .. }
             | CliError::Write { .. } => 1,
         }
     }
@@ -266,6 +294,33 @@ pub(crate) fn print_stdout(text: &str) -> Result<(), CliError> {
             cause,
         }),
     }
+}
+
+/// Checks, before anything runs, that the output file `path` that `option` names can be
+/// created: not a folder, in a folder that exists. Bad input (exit 2) otherwise, said at once
+/// instead of after a whole run.
+pub(crate) fn check_output(option: &'static str, path: &std::path::Path) -> Result<(), CliError> {
+    if path.is_dir() {
+        return Err(CliError::Usage {
+            option,
+            reason: format!("{} is a folder: give a file name", path.display()),
+        });
+    }
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    if !folder.is_dir() {
+        return Err(CliError::Usage {
+            option,
+            reason: format!(
+                "cannot write {}: the folder {} does not exist",
+                path.display(),
+                folder.display()
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// `--jobs`, or the CPUs there are, at most one per case.

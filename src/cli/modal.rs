@@ -84,6 +84,9 @@ fn parse_sweep(spec: &str) -> Result<Vec<f64>, CliError> {
 
 /// Runs `touchdown modal`.
 pub fn run(args: &ModalArgs) -> Result<(), CliError> {
+    if let Some(path) = &args.plot {
+        super::check_output("--plot", path)?;
+    }
     let config = MachineConfig::load_or_paper(args.config.as_deref())?;
     let source = args.config.clone().map_or(Source::BuiltIn, Source::File);
     let rotor = Rotor::from_config(&config.rotor);

@@ -7,7 +7,6 @@ use std::path::PathBuf;
 use clap::{ArgGroup, Args};
 
 use super::{CliError, print_stdout};
-use crate::can::transport::SocketCan;
 use crate::replay::send::{Schedule, SendReport, Settings, send};
 use crate::replay::verify::{VerifyReport, verify};
 use crate::rt::signal::StopFlag;
@@ -55,6 +54,7 @@ fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
         });
     }
     let schedule = Schedule::from_log(&args.log)?;
+    let transport = super::can::can_interface(iface)?;
     let stop = StopFlag::register()
         .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
     let settings = Settings {
@@ -65,9 +65,7 @@ fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
         .enable_all()
         .build()
         .map_err(|e| CliError::Failed(format!("starting the tokio runtime: {e}")))?;
-    let report = runtime.block_on(send(&SocketCan::new(iface), &schedule, &settings, || {
-        stop.is_set()
-    }))?;
+    let report = runtime.block_on(send(&transport, &schedule, &settings, || stop.is_set()))?;
     print_stdout(&if args.json {
         serde_json::to_string(&report).unwrap_or_default() + "\n"
     } else {

@@ -123,6 +123,9 @@ fn parse_ratios(spec: &str) -> Result<Vec<f64>, CliError> {
 
 /// Runs `touchdown sfd`.
 pub fn run(args: &SfdArgs) -> Result<(), CliError> {
+    if let Some(path) = &args.plot {
+        super::check_output("--plot", path)?;
+    }
     let (name, source, cfg) = match &args.config {
         Some(path) => {
             let (name, cfg) = load_sfd_file(path)?;

@@ -8,6 +8,7 @@ use serde::Deserialize;
 use super::LogError;
 use super::run_log::{TOPIC_CAN_RX, TOPIC_CAN_TX};
 use crate::can::Frame;
+use crate::can::codec::MAX_DATA_BYTES;
 use crate::can::record::{CanDirection, CanRecord};
 
 /// A `touchdown.CanFrame` message as the log stores it.
@@ -18,16 +19,21 @@ struct CanMsg {
     id: u32,
     extended: bool,
     remote: bool,
+    /// A CAN FD frame (absent in logs from before FD frames were logged).
+    #[serde(default)]
+    fd: bool,
     len: u8,
     data: String,
 }
 
-/// The data bytes of a message: `len` bytes (at most 8) as hex, none for a remote frame.
-fn data_bytes(m: &CanMsg) -> Result<[u8; 8], String> {
+/// The data bytes of a message: `len` bytes (at most 8, 64 in an FD frame) as hex, none for a
+/// remote frame.
+fn data_bytes(m: &CanMsg) -> Result<[u8; MAX_DATA_BYTES], String> {
+    let max = if m.fd { MAX_DATA_BYTES } else { 8 };
     let expected = if m.remote {
         0
     } else {
-        usize::from(m.len.min(8))
+        usize::from(m.len).min(max)
     };
     let text = m.data.as_bytes();
     if text.len() != 2 * expected {
@@ -38,7 +44,7 @@ fn data_bytes(m: &CanMsg) -> Result<[u8; 8], String> {
             if m.remote { " (remote)" } else { "" }
         ));
     }
-    let mut data = [0u8; 8];
+    let mut data = [0u8; MAX_DATA_BYTES];
     for (byte, pair) in data.iter_mut().zip(text.chunks_exact(2)) {
         let pair = std::str::from_utf8(pair).map_err(|e| e.to_string())?;
         *byte = u8::from_str_radix(pair, 16)
@@ -79,6 +85,7 @@ pub fn read_can_records(path: &Path) -> Result<Vec<CanRecord>, LogError> {
                 id: m.id,
                 extended: m.extended,
                 remote: m.remote,
+                fd: m.fd,
                 len: m.len,
                 data,
             },

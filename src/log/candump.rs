@@ -9,8 +9,9 @@
 //! `ID#R` followed by its length digit when that is not zero (`123#R`, `123#R8`). On reading,
 //! lowercase hex and can-utils' optional `.` between data bytes are accepted, and so is the
 //! ` R` / ` T` that `candump -x` appends (ignored); lines that do not start with `(` (blank
-//! lines, comments, `DROPCOUNT` notes) are skipped, as `canplayer` skips them. CAN FD frames
-//! (`ID##...`) and raw DLCs (`_X`) are rejected: touchdown's logs hold classic frames only.
+//! lines, comments, `DROPCOUNT` notes) are skipped, as `canplayer` skips them. A CAN FD frame is
+//! `ID##F` and its data (up to 64 bytes), `F` the hex digit of its flags (BRS 1, ESI 2: can-utils'
+//! lib.c); touchdown writes its FD frames with flags 0. Raw DLCs (`_X`) are rejected.
 //!
 //! # Directions
 //!
@@ -88,9 +89,9 @@ pub enum LineError {
         /// 11 or 29.
         bits: u8,
     },
-    /// A CAN FD frame (`ID##FLAGS DATA`).
-    #[error("frame {text:?}: a CAN FD frame; touchdown logs classic CAN frames only")]
-    CanFd {
+    /// A CAN FD frame (`ID##FLAGS DATA`) without its flags digit.
+    #[error("frame {text:?}: a CAN FD frame needs a hex flags digit after `##`")]
+    FdFlags {
         /// The frame field.
         text: String,
     },
@@ -149,6 +150,16 @@ pub enum CandumpError {
         /// Why it is rejected.
         reason: String,
     },
+    /// A file with no frame line at all (empty, or only error frames and blank lines).
+    #[error("{path}: no CAN frames to import ({lines} line(s), {error_frames} error frame(s))")]
+    NoFrames {
+        /// The file.
+        path: PathBuf,
+        /// Its lines.
+        lines: usize,
+        /// Error frames skipped.
+        error_frames: u64,
+    },
 }
 
 impl CandumpError {
@@ -156,7 +167,9 @@ impl CandumpError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            CandumpError::Line { .. } | CandumpError::Interface { .. }
+            CandumpError::Line { .. }
+                | CandumpError::Interface { .. }
+                | CandumpError::NoFrames { .. }
         )
     }
 }
@@ -257,17 +270,25 @@ fn parse_frame(text: &str) -> Result<Parsed, LineError> {
         extended,
         ..Frame::default()
     };
-    if rest.starts_with('#') {
-        return Err(LineError::CanFd {
-            text: text.to_string(),
-        });
-    }
+    let rest = match rest.strip_prefix('#') {
+        Some(fd) => {
+            let mut chars = fd.chars();
+            if !chars.next().is_some_and(|c| c.is_ascii_hexdigit()) {
+                return Err(LineError::FdFlags {
+                    text: text.to_string(),
+                });
+            }
+            frame.fd = true;
+            chars.as_str()
+        }
+        None => rest,
+    };
     if rest.contains('_') {
         return Err(LineError::RawDlc {
             text: text.to_string(),
         });
     }
-    if let Some(len) = rest.strip_prefix(['R', 'r']) {
+    if let Some(len) = rest.strip_prefix(['R', 'r']).filter(|_| !frame.fd) {
         frame.remote = true;
         frame.len = match len.as_bytes() {
             [] => 0,
@@ -297,10 +318,16 @@ fn parse_frame(text: &str) -> Result<Parsed, LineError> {
             digits.len()
         )));
     }
-    if digits.len() > 16 {
+    if digits.len() > 2 * usize::from(frame.max_len()) {
         return Err(data_error(format!(
-            "have {} bytes; a classic frame has at most 8",
-            digits.len() / 2
+            "have {} bytes; {} has at most {}",
+            digits.len() / 2,
+            if frame.fd {
+                "an FD frame"
+            } else {
+                "a classic frame"
+            },
+            frame.max_len()
         )));
     }
     for (byte, pair) in frame.data.iter_mut().zip(digits.chunks_exact(2)) {
@@ -353,8 +380,14 @@ fn unwritable(frame: &Frame) -> Option<&'static str> {
         Some("an extended id has 29 bits")
     } else if !frame.extended && frame.id > 0x7FF {
         Some("a standard id has 11 bits")
-    } else if frame.len > 8 {
-        Some("a classic frame has at most 8 data bytes")
+    } else if frame.len > frame.max_len() {
+        Some(if frame.fd {
+            "an FD frame has at most 64 data bytes"
+        } else {
+            "a classic frame has at most 8 data bytes"
+        })
+    } else if frame.fd && frame.remote {
+        Some("an FD frame has no remote form")
     } else {
         None
     }
@@ -380,6 +413,9 @@ pub fn write_line(out: &mut String, entry: &Entry) -> Result<(), CandumpError> {
     } else {
         write!(out, "{:03X}#", f.id)
     };
+    if f.fd {
+        out.push_str("#0");
+    }
     if f.remote {
         out.push('R');
         if f.len != 0 {
@@ -560,7 +596,7 @@ pub fn sent_by_emulator(protocol: &Protocol, frame: &Frame) -> bool {
 /// frame's direction: under `tx_interface` it was sent by the emulator, under
 /// `tx_interface` + [`RX_SUFFIX`] received; without `tx_interface`, the file's first label that
 /// ends with [`RX_SUFFIX`] names it. Frames under any other label (all of them in a file from
-/// elsewhere) go by their id ([`sent_by_emulator`]).
+/// elsewhere) go by their id ([`sent_by_emulator`]). A file without a frame is an error.
 pub fn import(
     text: &str,
     path: &Path,
@@ -587,6 +623,13 @@ pub fn import(
             Line::ErrorFrame { .. } => error_frames += 1,
             Line::Skipped => skipped_lines += 1,
         }
+    }
+    if entries.is_empty() {
+        return Err(CandumpError::NoFrames {
+            path: path.to_path_buf(),
+            lines: text.lines().count(),
+            error_frames,
+        });
     }
     let tx_interface = tx_interface.map(str::to_string).or_else(|| {
         interfaces
@@ -662,15 +705,31 @@ mod tests {
         assert_eq!(e.interface, "vcan0");
         assert_eq!(
             e.frame,
-            Frame {
-                id: 0x044,
-                extended: false,
-                remote: false,
-                len: 5,
-                data: [0x2A, 0x36, 0x6C, 0x2B, 0xBA, 0, 0, 0],
-            }
+            Frame::standard(0x044, &[0x2A, 0x36, 0x6C, 0x2B, 0xBA])
         );
         assert_eq!(written(&e), "(1436509052.249713) vcan0 044#2A366C2BBA\n");
+    }
+
+    /// can-utils' FD form, `ID##F` then up to 64 bytes (lib.c `parse_canframe`): read with any
+    /// flags, written with flags 0.
+    #[test]
+    fn fd_frames_read_and_write() {
+        let data: String = (0u8..12).map(|b| format!("{b:02X}")).collect();
+        let e = frame_of(&format!("(1.000000) vcan0 200##1{data}"));
+        assert!(e.frame.fd && !e.frame.remote && !e.frame.extended);
+        assert_eq!(e.frame.payload(), (0u8..12).collect::<Vec<_>>().as_slice());
+        assert_eq!(
+            written(&e),
+            format!("(0000000001.000000) vcan0 200##0{data}\n")
+        );
+        let full: String = (0u8..64).map(|b| format!("{b:02x}")).collect();
+        let e = frame_of(&format!("(1.000000) vcan0 12345678##0{full}"));
+        assert!(e.frame.fd && e.frame.extended);
+        assert_eq!(e.frame.len, 64);
+        assert!(matches!(
+            error_of(&format!("(1.000000) vcan0 200##0{full}00")),
+            LineError::Data { .. }
+        ));
     }
 
     #[test]
@@ -796,8 +855,12 @@ mod tests {
             LineError::IdRange { bits: 29, .. }
         ));
         assert!(matches!(
-            error_of("(1.000000) vcan0 123##1AABB"),
-            LineError::CanFd { .. }
+            error_of("(1.000000) vcan0 123##AABB"),
+            LineError::Data { .. }
+        ));
+        assert!(matches!(
+            error_of("(1.000000) vcan0 123##"),
+            LineError::FdFlags { .. }
         ));
         assert!(matches!(
             error_of("(1.000000) vcan0 123#R9"),

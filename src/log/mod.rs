@@ -33,6 +33,16 @@ pub enum LogError {
         /// What the mcap crate said.
         cause: mcap::McapError,
     },
+    /// A record's contents do not fit in it (a damaged length inside an intact record).
+    #[error("{path}: record with opcode {opcode:#04x}: {reason}")]
+    BadRecord {
+        /// The file.
+        path: PathBuf,
+        /// Its opcode.
+        opcode: u8,
+        /// What does not fit.
+        reason: String,
+    },
     /// A message is not the JSON its channel promises.
     #[error("{path}: message {sequence} on {topic} at log time {log_time_ns} ns: {reason}")]
     BadMessage {
@@ -71,6 +81,31 @@ pub enum LogError {
         /// What the OS said.
         cause: std::io::Error,
     },
+}
+
+impl LogError {
+    /// Whether the error is the input's fault: a file that is missing, a folder, not MCAP or
+    /// damaged, or a path that cannot be created (exit 2); a write that fails on a full disk
+    /// or a thread that cannot start is not.
+    pub fn is_bad_input(&self) -> bool {
+        use std::io::ErrorKind;
+        match self {
+            LogError::Io { cause, .. } => matches!(
+                cause.kind(),
+                ErrorKind::NotFound
+                    | ErrorKind::IsADirectory
+                    | ErrorKind::NotADirectory
+                    | ErrorKind::PermissionDenied
+                    | ErrorKind::InvalidData
+                    | ErrorKind::UnexpectedEof
+            ),
+            LogError::Mcap { cause, .. } => !matches!(cause, mcap::McapError::Io(_)),
+            LogError::BadMessage { .. }
+            | LogError::BadRecord { .. }
+            | LogError::OversizedChunk { .. } => true,
+            LogError::Thread { .. } => false,
+        }
+    }
 }
 
 /// Bounded chunk size: a killed run loses at most this much of its end.

@@ -11,7 +11,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
-use std::io::{self, BufWriter, Read};
+use std::io::{self, BufWriter, Read, Seek, SeekFrom};
 use std::os::unix::fs::{FileExt, MetadataExt};
 use std::path::{Path, PathBuf};
 
@@ -20,6 +20,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::Serialize;
 
 use super::CHUNK_SIZE_BYTES;
+use super::read::{MAX_CHUNK_BYTES, parse_record};
 
 /// Bytes of a record's opcode and length prefix.
 const RECORD_PREFIX_BYTES: u64 = 9;
@@ -152,20 +153,34 @@ pub struct LogCheck {
     pub statistics_message_count: Option<u64>,
     /// Bytes from the start of the file to the end of the last whole record read.
     pub readable_bytes: u64,
+    /// Damaged stretches that reading skipped to go on with the next chunk: a chunk whose
+    /// framing is intact but whose contents fail (CRC, decompression, a record length), or a
+    /// stretch of broken framing up to the next chunk the summary's chunk index names.
+    pub skipped: Vec<Damage>,
     /// Where and why reading stopped early, if it did (a file cut at a record boundary has
     /// damage at its end, with 0 bytes lost, when it lacks its summary and footer).
     pub damage: Option<Damage>,
 }
 
 impl LogCheck {
-    /// The check as an error when the file is incomplete.
+    /// The check as an error when the file is incomplete: the first damage in the file.
     pub fn incomplete_error(&self) -> Option<RecoverError> {
-        let d = self.damage.as_ref()?;
+        let d = self.skipped.first().or(self.damage.as_ref())?;
+        let skipped = match self.skipped.len() {
+            0 => String::new(),
+            n => format!(" ({n} damaged stretch(es) skipped, the rest read)"),
+        };
         Some(RecoverError::Incomplete {
             path: PathBuf::from(&self.path),
             offset_bytes: d.offset_bytes,
-            reason: d.reason.clone(),
+            reason: format!("{}{skipped}", d.reason),
         })
+    }
+
+    /// Input bytes that could not be read: the skipped stretches and the damaged end.
+    pub fn lost_bytes(&self) -> u64 {
+        self.skipped.iter().map(|d| d.lost_bytes).sum::<u64>()
+            + self.damage.as_ref().map_or(0, |d| d.lost_bytes)
     }
 }
 
@@ -180,7 +195,7 @@ pub struct Recovery {
     pub out_bytes: u64,
     /// Messages written to it.
     pub messages: u64,
-    /// Input bytes not recovered (from the damage to the end of the input).
+    /// Input bytes not recovered (the skipped stretches and the damaged end).
     pub lost_bytes: u64,
 }
 
@@ -255,6 +270,113 @@ struct Scan {
     channel_topics: BTreeMap<u16, String>,
     schema_ids: BTreeSet<u16>,
     in_summary: bool,
+    summary: SummaryIndex,
+    /// Largest record, compressed or decompressed chunk the readers take.
+    limit_bytes: usize,
+}
+
+/// What an intact summary section says: every schema and channel (the mcap writer repeats
+/// them there), so that messages whose channel was defined in a damaged chunk still read, and
+/// where each chunk and the data end record start, so that reading can go on past broken
+/// framing.
+#[derive(Default)]
+struct SummaryIndex {
+    schemas: BTreeMap<u16, (mcap::records::SchemaHeader, Vec<u8>)>,
+    channels: BTreeMap<u16, mcap::records::Channel>,
+    resume_offsets: Vec<u64>,
+}
+
+/// Hands `each` every record in `pieces` (whole records without magic, read as one stream)
+/// through the mcap crate's sans-I/O reader with every length bounded by `limit_bytes` before
+/// anything is allocated: chunks are opened, each inner record read as it decompresses, and
+/// the chunk's CRC checked at its end.
+fn read_records(
+    pieces: &[&[u8]],
+    limit_bytes: usize,
+    mut each: impl FnMut(Record<'_>),
+) -> Result<(), String> {
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(limit_bytes),
+    );
+    let mut rest = pieces.iter().copied();
+    let mut current: &[u8] = &[];
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| e.to_string())? {
+            LinearReadEvent::ReadRequest(need) => {
+                while current.is_empty() {
+                    match rest.next() {
+                        Some(p) => current = p,
+                        None => break,
+                    }
+                }
+                let n = need.min(current.len());
+                reader.insert(n).copy_from_slice(&current[..n]);
+                reader.notify_read(n);
+                current = &current[n..];
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                each(parse_record(opcode, data)?);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Reads the summary section of a file whose footer and end magic are intact; an empty index
+/// otherwise (a cut file has no summary), or as far as the section reads.
+fn read_summary(file: &File, file_bytes: u64, limit_bytes: usize) -> SummaryIndex {
+    const FOOTER_BODY_BYTES: u64 = 20;
+    const TAIL_BYTES: u64 = RECORD_PREFIX_BYTES + FOOTER_BODY_BYTES + MAGIC_BYTES;
+    let mut index = SummaryIndex::default();
+    let Some(footer_at) = file_bytes.checked_sub(TAIL_BYTES) else {
+        return index;
+    };
+    let mut tail = [0u8; TAIL_BYTES as usize];
+    if file.read_exact_at(&mut tail, footer_at).is_err()
+        || tail[0] != op::FOOTER
+        || tail[1..9] != FOOTER_BODY_BYTES.to_le_bytes()
+        || tail[29..] != mcap::MAGIC[..]
+    {
+        return index;
+    }
+    let mut start = [0u8; 8];
+    start.copy_from_slice(&tail[9..17]);
+    let summary_at = u64::from_le_bytes(start);
+    let Some(len) = footer_at
+        .checked_sub(summary_at)
+        .filter(|&n| summary_at >= MAGIC_BYTES && n > 0)
+        .and_then(|n| usize::try_from(n).ok())
+        .filter(|&n| n <= limit_bytes)
+    else {
+        return index;
+    };
+    let mut bytes = vec![0u8; len];
+    if file.read_exact_at(&mut bytes, summary_at).is_err() {
+        return index;
+    }
+    // A damaged summary gives what it holds up to the damage.
+    let _ = read_records(&[&bytes], limit_bytes, |r| match r {
+        Record::Schema { header, data } => {
+            index.schemas.insert(header.id, (header, data.into_owned()));
+        }
+        Record::Channel(c) => {
+            index.channels.insert(c.id, c);
+        }
+        Record::ChunkIndex(c) => index.resume_offsets.push(c.chunk_start_offset),
+        _ => {}
+    });
+    // The data end record (opcode, length, a u32 CRC) sits just before the summary.
+    let data_end_at = summary_at.saturating_sub(RECORD_PREFIX_BYTES + 4);
+    let mut opcode = [0u8; 1];
+    if file.read_exact_at(&mut opcode, data_end_at).is_ok() && opcode[0] == op::DATA_END {
+        index.resume_offsets.push(data_end_at);
+    }
+    index.resume_offsets.sort_unstable();
+    index
 }
 
 /// A record the caller gets, in file order: the header, schemas, channels, messages,
@@ -262,49 +384,82 @@ struct Scan {
 type Visit<'v> = dyn FnMut(&Record<'_>) -> Result<(), RecoverError> + 'v;
 
 impl Scan {
-    /// Takes one record of the data section (chunks opened); `Err(reason)` if it is damaged.
+    /// Takes one chunk record, `body` as in the file. Its records count only when all of them
+    /// read, the chunk's CRC matches and every message's channel is defined (before, in the
+    /// chunk, or in the summary); `Err(reason)` otherwise.
+    fn chunk(
+        &mut self,
+        body: &[u8],
+        visit: &mut Visit<'_>,
+    ) -> Result<Result<(), String>, RecoverError> {
+        if !self.check.header {
+            return Ok(Err(
+                "the first record is a chunk record, not the header".into()
+            ));
+        }
+        let mut prefix = [0u8; RECORD_PREFIX_BYTES as usize];
+        prefix[0] = op::CHUNK;
+        prefix[1..].copy_from_slice(&(body.len() as u64).to_le_bytes());
+        let mut inner = Vec::new();
+        if let Err(e) = read_records(&[&prefix, body], self.limit_bytes, |r| {
+            inner.push(r.into_owned());
+        }) {
+            return Ok(Err(format!("chunk: {e}")));
+        }
+        let mut known: BTreeSet<u16> = self.channel_topics.keys().copied().collect();
+        let mut from_summary = Vec::new();
+        for r in &inner {
+            match r {
+                Record::Channel(c) => {
+                    known.insert(c.id);
+                }
+                Record::Message { header, .. } if !known.contains(&header.channel_id) => {
+                    if !self.summary.channels.contains_key(&header.channel_id) {
+                        return Ok(Err(format!(
+                            "chunk: message {} on channel {}, which no channel record defines",
+                            header.sequence, header.channel_id
+                        )));
+                    }
+                    known.insert(header.channel_id);
+                    from_summary.push(header.channel_id);
+                }
+                _ => {}
+            }
+        }
+        for id in from_summary {
+            if let Some(c) = self.summary.channels.get(&id).cloned() {
+                if let Some((header, data)) = self.summary.schemas.get(&c.schema_id).cloned()
+                    && let Err(reason) = self.data_record(
+                        Record::Schema {
+                            header,
+                            data: std::borrow::Cow::Owned(data),
+                        },
+                        visit,
+                    )?
+                {
+                    return Ok(Err(format!("summary: {reason}")));
+                }
+                if let Err(reason) = self.data_record(Record::Channel(c), visit)? {
+                    return Ok(Err(format!("summary: {reason}")));
+                }
+            }
+        }
+        for r in inner {
+            if let Err(reason) = self.data_record(r, visit)? {
+                return Ok(Err(format!("chunk: {reason}")));
+            }
+        }
+        self.check.chunks += 1;
+        Ok(Ok(()))
+    }
+
+    /// Takes one record of the data section (not a chunk); `Err(reason)` if it is damaged.
     fn data_record(
         &mut self,
         record: Record<'_>,
         visit: &mut Visit<'_>,
     ) -> Result<Result<(), String>, RecoverError> {
         match record {
-            Record::Chunk { header, data } => {
-                let mut inner = Vec::new();
-                let reader = match mcap::read::ChunkReader::new(header, &data) {
-                    Ok(r) => r,
-                    Err(e) => return Ok(Err(format!("chunk: {e}"))),
-                };
-                for r in reader {
-                    match r {
-                        Ok(r) => inner.push(r),
-                        Err(e) => return Ok(Err(format!("chunk: {e}"))),
-                    }
-                }
-                // Every message's channel must be known before any record of the chunk counts.
-                let mut known: BTreeSet<u16> = self.channel_topics.keys().copied().collect();
-                for r in &inner {
-                    match r {
-                        Record::Channel(c) => {
-                            known.insert(c.id);
-                        }
-                        Record::Message { header, .. } if !known.contains(&header.channel_id) => {
-                            return Ok(Err(format!(
-                                "chunk: message {} on channel {}, which no channel record defines",
-                                header.sequence, header.channel_id
-                            )));
-                        }
-                        _ => {}
-                    }
-                }
-                for r in inner {
-                    if let Err(reason) = self.data_record(r, visit)? {
-                        return Ok(Err(format!("chunk: {reason}")));
-                    }
-                }
-                self.check.chunks += 1;
-                Ok(Ok(()))
-            }
             Record::Header(_) => {
                 if self.check.header {
                     return Ok(Err("a second header record".into()));
@@ -398,7 +553,10 @@ fn scan(path: &Path, visit: &mut Visit<'_>) -> Result<LogCheck, RecoverError> {
         channel_topics: BTreeMap::new(),
         schema_ids: BTreeSet::new(),
         in_summary: false,
+        summary: SummaryIndex::default(),
+        limit_bytes: usize::try_from(file_bytes.max(MAX_CHUNK_BYTES)).unwrap_or(usize::MAX),
     };
+    scan.summary = read_summary(&file, file_bytes, scan.limit_bytes);
     let mut magic = [0u8; MAGIC_BYTES as usize];
     let n = read_fully(&mut file, &mut magic).map_err(|cause| RecoverError::Read {
         path: path.to_path_buf(),
@@ -423,56 +581,97 @@ fn scan(path: &Path, visit: &mut Visit<'_>) -> Result<LogCheck, RecoverError> {
         ));
         return Ok(scan.check);
     }
-    let mut reader = LinearReader::new_with_options(
-        LinearReaderOptions::default()
-            .with_skip_start_magic(true)
-            .with_skip_end_magic(true)
-            .with_emit_chunks(true)
-            .with_record_length_limit(usize::try_from(file_bytes).unwrap_or(usize::MAX)),
-    );
     let mut offset_bytes = MAGIC_BYTES;
-    let mut read_bytes = MAGIC_BYTES;
-    while let Some(event) = reader.next_event() {
-        match event {
-            Err(e) => {
-                let reason = describe_damage(&file, file_bytes, offset_bytes, &e.to_string());
-                scan.check.damage = Some(damage(offset_bytes, reason));
-                break;
-            }
-            Ok(LinearReadEvent::ReadRequest(need)) => {
-                let got = read_fully(&mut file, reader.insert(need)).map_err(|cause| {
-                    RecoverError::Read {
-                        path: path.to_path_buf(),
-                        offset_bytes: read_bytes,
-                        cause,
-                    }
-                })?;
-                read_bytes += got as u64;
-                reader.notify_read(got);
-            }
-            Ok(LinearReadEvent::Record { opcode, data }) => {
-                let start_bytes = offset_bytes;
-                let end_bytes = start_bytes + RECORD_PREFIX_BYTES + data.len() as u64;
-                let record = match mcap::parse_record(opcode, data) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        let reason = format!("{} record: {e}", record_name(opcode));
-                        scan.check.damage = Some(damage(start_bytes, reason));
-                        break;
-                    }
-                };
-                if scan.in_summary {
-                    scan.summary_record(&record);
-                } else if let Err(reason) = scan.data_record(record, visit)? {
-                    scan.check.damage = Some(damage(start_bytes, reason));
-                    break;
+    // One pass per stretch of intact framing: broken framing ends a pass, and the next starts
+    // at the next chunk (or the data end) the summary names, if there is one.
+    'stretch: loop {
+        file.seek(SeekFrom::Start(offset_bytes))
+            .map_err(|cause| RecoverError::Read {
+                path: path.to_path_buf(),
+                offset_bytes,
+                cause,
+            })?;
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_skip_start_magic(true)
+                .with_skip_end_magic(true)
+                .with_emit_chunks(true)
+                .with_record_length_limit(scan.limit_bytes),
+        );
+        let mut read_bytes = offset_bytes;
+        while let Some(event) = reader.next_event() {
+            let broken = match event {
+                Err(e) => describe_damage(&file, file_bytes, offset_bytes, &e.to_string()),
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let got = read_fully(&mut file, reader.insert(need)).map_err(|cause| {
+                        RecoverError::Read {
+                            path: path.to_path_buf(),
+                            offset_bytes: read_bytes,
+                            cause,
+                        }
+                    })?;
+                    read_bytes += got as u64;
+                    reader.notify_read(got);
+                    continue;
                 }
-                offset_bytes = end_bytes;
-                if scan.check.footer {
-                    break;
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    let start_bytes = offset_bytes;
+                    let record_bytes = RECORD_PREFIX_BYTES + data.len() as u64;
+                    let outcome = if opcode == op::CHUNK && !scan.in_summary {
+                        scan.chunk(data, visit)?
+                    } else {
+                        match parse_record(opcode, data) {
+                            Err(e) => Err(format!("{} record: {e}", record_name(opcode))),
+                            Ok(record) if scan.in_summary => {
+                                scan.summary_record(&record);
+                                Ok(())
+                            }
+                            Ok(record) => scan.data_record(record, visit)?,
+                        }
+                    };
+                    match outcome {
+                        Err(reason) if opcode != op::CHUNK => reason,
+                        outcome => {
+                            // A chunk's framing is intact: a damaged one is skipped.
+                            if let Err(reason) = outcome {
+                                scan.check.skipped.push(Damage {
+                                    offset_bytes: start_bytes,
+                                    lost_bytes: record_bytes,
+                                    reason,
+                                });
+                            }
+                            offset_bytes = start_bytes + record_bytes;
+                            if scan.check.footer {
+                                break 'stretch;
+                            }
+                            continue;
+                        }
+                    }
+                }
+            };
+            let next_chunk = scan
+                .summary
+                .resume_offsets
+                .iter()
+                .copied()
+                .find(|&c| c > offset_bytes && c < file_bytes);
+            match next_chunk {
+                Some(next) if !scan.in_summary && scan.check.header => {
+                    scan.check.skipped.push(Damage {
+                        offset_bytes,
+                        lost_bytes: next - offset_bytes,
+                        reason: broken,
+                    });
+                    offset_bytes = next;
+                    continue 'stretch;
+                }
+                _ => {
+                    scan.check.damage = Some(damage(offset_bytes, broken));
+                    break 'stretch;
                 }
             }
         }
+        break;
     }
     scan.check.readable_bytes = offset_bytes;
     if scan.check.damage.is_none() {
@@ -611,7 +810,7 @@ pub fn recover(input: &Path, out: &Path) -> Result<Recovery, RecoverError> {
     })?;
     file.sync_all().map_err(RecoverError::io(out))?;
     let out_bytes = file.metadata().map_err(RecoverError::io(out))?.len();
-    let lost_bytes = check.damage.as_ref().map_or(0, |d| d.lost_bytes);
+    let lost_bytes = check.lost_bytes();
     Ok(Recovery {
         input: check,
         out: out.display().to_string(),

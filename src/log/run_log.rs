@@ -21,6 +21,7 @@ use crossbeam_channel::{Receiver, TryRecvError};
 use serde::Serialize;
 
 use super::{CHUNK_SIZE_BYTES, LogError};
+use crate::can::codec::MAX_DATA_BYTES;
 use crate::can::record::{CanDirection, CanRecord};
 use crate::emulator::record::{Event, EventKind, LogRecord, StateSample, ThermalSample, flags};
 use crate::rt::timing::StepTiming;
@@ -56,7 +57,7 @@ const SCHEMA_SFD: &str = r#"{"type":"object","title":"touchdown.SfdForce","prope
 const SCHEMA_THERMAL: &str = r#"{"type":"object","title":"touchdown.BearingThermal","properties":{"time_s":{"type":"number"},"bearings":{"type":"array","items":{"type":"object","properties":{"inner_race_c":{"type":"number"},"balls_c":{"type":"number"},"outer_race_c":{"type":"number"},"housing_c":{"type":"number"},"shaft_c":{"type":"number"}}}}}}"#;
 const SCHEMA_TIMING: &str = r#"{"type":"object","title":"touchdown.StepTiming","properties":{"step":{"type":"integer"},"deadline_ns":{"type":"integer"},"lateness_ns":{"type":"integer"},"compute_ns":{"type":"integer"},"period_ns":{"type":"integer"},"overruns":{"type":"integer"}}}"#;
 const SCHEMA_EVENT: &str = r#"{"type":"object","title":"touchdown.Event","properties":{"time_s":{"type":"number"},"kind":{"type":"string"},"bearing":{"type":"integer"},"value":{"type":"number"}}}"#;
-const SCHEMA_CAN: &str = r#"{"type":"object","title":"touchdown.CanFrame","properties":{"time_s":{"type":"number","description":"simulated time of the latest state at the bridge"},"wall_time_ns":{"type":"integer","description":"wall clock at the bridge, ns since the Unix epoch"},"id":{"type":"integer"},"extended":{"type":"boolean"},"remote":{"type":"boolean"},"len":{"type":"integer"},"data":{"type":"string","description":"data bytes, hex"}}}"#;
+const SCHEMA_CAN: &str = r#"{"type":"object","title":"touchdown.CanFrame","properties":{"time_s":{"type":"number","description":"simulated time of the latest state at the bridge"},"wall_time_ns":{"type":"integer","description":"wall clock at the bridge, ns since the Unix epoch"},"id":{"type":"integer"},"extended":{"type":"boolean"},"remote":{"type":"boolean"},"fd":{"type":"boolean","description":"a CAN FD frame"},"len":{"type":"integer"},"data":{"type":"string","description":"data bytes, hex"}}}"#;
 
 const SCHEMA_COMMAND: &str = r#"{"type":"object","title":"touchdown.Command","properties":{"step":{"type":"integer","description":"the command was applied before this step"},"time_s":{"type":"number"},"command":{"type":"object","properties":{"kind":{"type":"string"},"value":{}}}}}"#;
 
@@ -330,18 +331,19 @@ struct CanMsg {
     id: u32,
     extended: bool,
     remote: bool,
+    fd: bool,
     len: u8,
     data: HexBytes,
 }
 
 /// Data bytes as lowercase hex, without an allocation.
-struct HexBytes([u8; 8], u8);
+struct HexBytes([u8; MAX_DATA_BYTES], u8);
 
 impl Serialize for HexBytes {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         const DIGITS: &[u8; 16] = b"0123456789abcdef";
-        let mut text = [0u8; 16];
-        let len = usize::from(self.1.min(8));
+        let mut text = [0u8; 2 * MAX_DATA_BYTES];
+        let len = usize::from(self.1).min(MAX_DATA_BYTES);
         for (pair, b) in text.chunks_exact_mut(2).zip(&self.0[..len]) {
             pair[0] = DIGITS[usize::from(b >> 4)];
             pair[1] = DIGITS[usize::from(b & 0xF)];
@@ -358,8 +360,9 @@ fn can_msg(c: &CanRecord) -> CanMsg {
         id: c.frame.id,
         extended: c.frame.extended,
         remote: c.frame.remote,
+        fd: c.frame.fd,
         len: c.frame.len,
-        data: HexBytes(c.frame.data, if c.frame.remote { 0 } else { c.frame.len }),
+        data: HexBytes(c.frame.data, c.frame.payload().len() as u8),
     }
 }
 

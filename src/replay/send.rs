@@ -59,7 +59,11 @@ pub enum SendError {
 impl SendError {
     /// Whether the error is in the input (the log's contents, the rate).
     pub fn is_bad_input(&self) -> bool {
-        matches!(self, SendError::NoFrames { .. } | SendError::Rate { .. })
+        match self {
+            SendError::NoFrames { .. } | SendError::Rate { .. } => true,
+            SendError::Log(e) => e.is_bad_input(),
+            SendError::Open { .. } => false,
+        }
     }
 }
 

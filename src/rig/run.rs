@@ -66,7 +66,7 @@ impl Endpoint<'_> {
     }
 
     fn on_rx(&mut self, frame: &Frame) {
-        let Ok(decoded) = self
+        let Ok((decoded, _)) = self
             .frames
             .received(self.protocol, frame, &mut self.tracker)
         else {

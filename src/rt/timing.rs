@@ -1,17 +1,41 @@
-//! Allocation-free timing statistics: a 1 µs histogram up to a ceiling, with the exact maximum.
+//! Allocation-free timing statistics: a 1 µs histogram up to a ceiling, logarithmic buckets
+//! above it, and the exact maximum.
 
 use serde::Serialize;
 
 /// Resolution of the histogram.
 const BUCKET_NS: u64 = 1_000;
+/// Above the ceiling, each octave (a factor of two) is split into this many buckets of equal
+/// width: the upper edge of a sample's bucket is within 1/64 (1.6 %) of the sample.
+const SUB_BUCKETS_LOG2: u32 = 6;
+/// Logarithmic buckets: every octave of a `u64`.
+const LOG_BUCKETS: usize = 64 << SUB_BUCKETS_LOG2;
+
+/// The logarithmic bucket of `ns` (at least `1 << SUB_BUCKETS_LOG2`): its octave, then its
+/// sub-bucket in the octave.
+fn log_bucket(ns: u64) -> usize {
+    let octave = 63 - ns.leading_zeros();
+    let sub = (ns >> (octave - SUB_BUCKETS_LOG2)) & ((1 << SUB_BUCKETS_LOG2) - 1);
+    ((octave as usize) << SUB_BUCKETS_LOG2) + sub as usize
+}
+
+/// The largest value of logarithmic bucket `k`.
+fn log_bucket_upper_ns(k: usize) -> u64 {
+    let octave = (k >> SUB_BUCKETS_LOG2) as u32;
+    let sub = (k & ((1 << SUB_BUCKETS_LOG2) - 1)) as u64;
+    let width = 1u64 << (octave - SUB_BUCKETS_LOG2);
+    ((1u64 << octave) + sub * width).saturating_add(width - 1)
+}
 
 /// Samples of one quantity (lateness, compute time, period) in nanoseconds. Percentiles are
-/// exact to 1 µs below the ceiling; above it samples are counted in one overflow bucket and the
-/// maximum stays exact. Recording never allocates.
+/// exact to 1 µs below the ceiling and within 1.6 % above it (logarithmic buckets, as
+/// HdrHistogram does), so an overrunning run's lateness percentiles stay apart; the maximum is
+/// exact. Recording never allocates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Histogram {
     buckets: Vec<u32>,
-    overflow: u64,
+    /// Samples at or above the ceiling, by [`log_bucket`].
+    overflow: Vec<u32>,
     count: u64,
     sum_ns: u128,
     max_ns: u64,
@@ -42,7 +66,7 @@ impl Histogram {
             .max(1);
         Self {
             buckets: vec![0; n],
-            overflow: 0,
+            overflow: vec![0; LOG_BUCKETS],
             count: 0,
             sum_ns: 0,
             max_ns: 0,
@@ -52,10 +76,12 @@ impl Histogram {
     /// Adds one sample.
     pub fn record(&mut self, ns: u64) {
         let k = usize::try_from(ns / BUCKET_NS).unwrap_or(usize::MAX);
-        match self.buckets.get_mut(k) {
-            Some(b) => *b = b.saturating_add(1),
-            None => self.overflow += 1,
-        }
+        let b = match self.buckets.get_mut(k) {
+            Some(b) => b,
+            // Past the linear buckets ns >= 1 µs, so its octave holds the sub-buckets.
+            None => &mut self.overflow[log_bucket(ns.max(BUCKET_NS))],
+        };
+        *b = b.saturating_add(1);
         self.count += 1;
         self.sum_ns += u128::from(ns);
         self.max_ns = self.max_ns.max(ns);
@@ -66,8 +92,8 @@ impl Histogram {
         self.count
     }
 
-    /// The value below which a fraction `q` of the samples lie (upper edge of its bucket),
-    /// nanoseconds; the maximum when it falls in the overflow.
+    /// The value below which a fraction `q` of the samples lie (upper edge of its bucket, at
+    /// most the maximum), nanoseconds.
     pub fn quantile_ns(&self, q: f64) -> u64 {
         if self.count == 0 {
             return 0;
@@ -78,6 +104,12 @@ impl Histogram {
             seen += u64::from(c);
             if seen >= rank {
                 return ((k as u64 + 1) * BUCKET_NS).min(self.max_ns);
+            }
+        }
+        for (k, &c) in self.overflow.iter().enumerate() {
+            seen += u64::from(c);
+            if seen >= rank {
+                return log_bucket_upper_ns(k).min(self.max_ns);
             }
         }
         self.max_ns

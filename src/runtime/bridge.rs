@@ -24,8 +24,8 @@ use crate::can::counters::{FrameCounters, LinkFigures};
 use crate::can::record::{CanDirection, CanRecord};
 use crate::can::transport::{Link, POLL_PERIOD, Transport, drain};
 use crate::can::{
-    Bearing, CounterTracker, CtrlCmd, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos, EmuPower,
-    EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind, Protocol,
+    Bearing, CounterCheck, CounterTracker, CtrlCmd, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos,
+    EmuPower, EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind, Protocol,
 };
 use crate::emulator::Command;
 use crate::emulator::record::{Event, EventKind, LogRecord, StateSample, flags};
@@ -252,18 +252,21 @@ impl<'a> Bridge<'a> {
     /// A frame from the bus.
     fn on_rx(&mut self, frame: &Frame) {
         self.log_frame(CanDirection::Rx, frame);
-        let decoded = match self
-            .report
-            .frames
-            .received(self.protocol, frame, &mut self.tracker)
-        {
-            Ok(d) => d,
-            Err(_) => {
-                self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
-                return;
-            }
-        };
-        let jumps = self.report.frames.counter_jumps;
+        let (decoded, check) =
+            match self
+                .report
+                .frames
+                .received(self.protocol, frame, &mut self.tracker)
+            {
+                Ok(d) => d,
+                Err(_) => {
+                    self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
+                    return;
+                }
+            };
+        if matches!(check, CounterCheck::Gap { .. }) {
+            self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
+        }
         match decoded.message {
             Message::CtrlCmd(cmd) => self.on_command(cmd),
             Message::CtrlShutdown(s) => {
@@ -276,9 +279,6 @@ impl<'a> Bridge<'a> {
                 self.report.frames.bad.wrong_direction += 1;
                 self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
             }
-        }
-        if self.report.frames.counter_jumps != jumps {
-            self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
         }
     }
 

@@ -205,6 +205,9 @@ pub struct RunReport {
     pub sim_time_s: f64,
     /// Whether a signal (SIGINT/SIGTERM) ended it early.
     pub interrupted_by: Option<String>,
+    /// That signal's number.
+    #[serde(skip)]
+    pub interrupted_signal: Option<i32>,
     /// Real-time set-up warnings (the run continued without what they name).
     pub realtime_warnings: Vec<String>,
     /// Loop timing.
@@ -295,12 +298,16 @@ pub fn run(
     let (log_tx, log_rx) = bounded(config.rt.log_queue_capacity);
     prefault(&log_tx, &log_rx, LogRecord::State(StateSample::default()));
     let logger = spawn_logger(log_rx, log)?;
-    let (pub_tx, pub_rx) = bounded::<StateSample>(PUBLISH_QUEUE);
-    prefault(&pub_tx, &pub_rx, StateSample::default());
-    let publisher = if options.publish {
-        Some(spawn_publisher(config.rt.instance.clone(), pub_rx)?)
+    // Without publishing there is no queue: nothing is sent, so nothing is dropped.
+    let (pub_tx, publisher) = if options.publish {
+        let (tx, rx) = bounded::<StateSample>(PUBLISH_QUEUE);
+        prefault(&tx, &rx, StateSample::default());
+        (
+            Some(tx),
+            Some(spawn_publisher(config.rt.instance.clone(), rx)?),
+        )
     } else {
-        None
+        (None, None)
     };
     let (feedback_tx, feedback_rx) = bounded::<StateSample>(FEEDBACK_QUEUE);
     prefault(&feedback_tx, &feedback_rx, StateSample::default());
@@ -473,6 +480,7 @@ fn assemble_report(
         scenario: scenario.name.clone(),
         sim_time_s: end.emulator.state().time_s,
         interrupted_by: end.interrupted_by.map(signal_name),
+        interrupted_signal: end.interrupted_by,
         realtime_warnings: end.realtime_warnings.clone(),
         timing: end.timing,
         log: LogFigures {
@@ -517,11 +525,19 @@ fn assemble_report(
         report.drop.controller_heartbeat_timeouts = b.heartbeat.timeouts;
     }
     if scenario.expect != Expectations::default() {
-        report.verdict = Some(Verdict::evaluate(
+        let mut verdict = Verdict::evaluate(
             scenario,
             &report.drop,
+            report.sim_time_s,
             options.can.is_some(),
-        ));
+        );
+        if let Some(signal) = &report.interrupted_by {
+            verdict.cannot_vouch(format!(
+                "the run was stopped by {signal} at {:.3} s of its {:.3} s",
+                report.sim_time_s, scenario.duration_s
+            ));
+        }
+        report.verdict = Some(verdict);
     }
     report
 }
@@ -595,7 +611,8 @@ fn spawn_bridge(
 /// The solver thread's ends of the queues.
 struct SolverQueues {
     log: Sender<LogRecord>,
-    publish: Sender<StateSample>,
+    /// To the publisher, when publishing.
+    publish: Option<Sender<StateSample>>,
     /// To the CAN bridge, when there is one.
     feedback: Option<Sender<StateSample>>,
     /// Every step, to the fatigue count.
@@ -678,7 +695,10 @@ fn solve<C: Clock>(
             fatigue_dropped += 1;
         }
         let sample = emulator.sample();
-        if sample.step.is_multiple_of(publish_every) && pub_tx.try_send(*sample).is_err() {
+        if let Some(tx) = &pub_tx
+            && sample.step.is_multiple_of(publish_every)
+            && tx.try_send(*sample).is_err()
+        {
             publish_dropped += 1;
         }
         if sample.step.is_multiple_of(log_every) {
@@ -734,7 +754,9 @@ fn solve<C: Clock>(
         if error.is_some() || !sample.step.is_multiple_of(log_every) {
             outbox.send(LogRecord::State(sample));
         }
-        if pub_tx.try_send(sample).is_err() {
+        if let Some(tx) = &pub_tx
+            && tx.try_send(sample).is_err()
+        {
             publish_dropped += 1;
         }
         if let Some(tx) = &feedback

@@ -11,30 +11,33 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 thread_local! {
     /// Allocations made by this thread so far.
     static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+    /// The largest single allocation (or reallocation) this thread has asked for, in bytes.
+    static LARGEST_ALLOCATION: Cell<usize> = const { Cell::new(0) };
 }
 
 /// The system allocator, counting each thread's allocations (so tests running in parallel
 /// threads do not disturb each other's counts).
 struct CountingAllocator;
 
-fn count_allocation() {
+fn count_allocation(bytes: usize) {
     let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+    let _ = LARGEST_ALLOCATION.try_with(|m| m.set(m.get().max(bytes)));
 }
 
 // SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_allocation();
+        count_allocation(layout.size());
         // SAFETY: the caller's contract for `alloc` is passed on as is.
         unsafe { System.alloc(layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count_allocation();
+        count_allocation(layout.size());
         // SAFETY: as above.
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_allocation();
+        count_allocation(new_size);
         // SAFETY: as above.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -50,6 +53,11 @@ static ALLOCATOR: CountingAllocator = CountingAllocator;
 /// Allocations this thread has made so far.
 pub fn allocations() -> u64 {
     ALLOCATIONS.with(Cell::get)
+}
+
+/// The largest single allocation this thread asked for since the last call, in bytes; resets it.
+pub fn take_largest_allocation() -> usize {
+    LARGEST_ALLOCATION.with(|m| m.replace(0))
 }
 
 /// Holds the test binary to one test at a time while the guard lives: a real-time run (two

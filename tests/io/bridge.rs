@@ -120,17 +120,26 @@ fn random_frame(rng: &mut SplitMix64) -> Frame {
     } else {
         ((r >> 8) & 0x7FF) as u32
     };
-    let len = if (r >> 40) & 3 == 0 {
+    // One frame in 16 is CAN FD, of any length up to 64.
+    let fd = (r >> 56) & 0xF == 0;
+    let len = if fd {
+        ((r >> 42) % 65) as u8
+    } else if (r >> 40) & 3 == 0 {
         ((r >> 42) % 9) as u8
     } else {
         8
     };
+    let mut data = [0u8; 64];
+    for chunk in data.chunks_exact_mut(8) {
+        chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
+    }
     Frame {
         id,
         extended,
-        remote: (r >> 50) & 0x1F == 0,
+        remote: !fd && (r >> 50) & 0x1F == 0,
+        fd,
         len,
-        data: rng.next_u64().to_le_bytes(),
+        data,
     }
 }
 
@@ -152,12 +161,17 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
     // What the frames are, by the protocol's own decoder: the oracle for the bridge's counts.
     let mut expected_bad = 0u64;
     let mut expected_unknown = 0u64;
+    let mut expected_fd = 0u64;
     let mut rng = SplitMix64::new(42);
     for _ in 0..FRAMES {
         let f = random_frame(&mut rng);
         match protocol.decode(&f) {
             Err(touchdown::can::DecodeError::UnknownId { .. }) => {
                 expected_unknown += 1;
+                expected_bad += 1
+            }
+            Err(touchdown::can::DecodeError::Fd { .. }) => {
+                expected_fd += 1;
                 expected_bad += 1
             }
             Err(_) => expected_bad += 1,
@@ -195,6 +209,11 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
     assert_eq!(f.rx_by_message.values().sum::<u64>(), FRAMES);
     assert_eq!(f.bad.total(), expected_bad, "{:?}", f.bad);
     assert_eq!(f.bad.unknown_id, expected_unknown);
+    assert!(expected_fd > 50_000, "{expected_fd}");
+    assert_eq!(
+        f.bad.fd, expected_fd,
+        "every FD frame counted (issue 22, 5)"
+    );
     assert_eq!(report.commands_dropped, 0);
     assert_eq!(report.commands, commands_rx.len() as u64);
     eprintln!(

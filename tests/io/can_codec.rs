@@ -11,6 +11,7 @@ use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
 use proptest::prelude::*;
+use touchdown::can::counters::FrameCounters;
 use touchdown::can::{
     Bearing, CounterCheck, CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState,
     DecodeError, Decoded, EMBEDDED_DBC, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos, EmuPower,
@@ -180,12 +181,13 @@ fn assert_values_close(kind: MessageKind, p: &Protocol, got: &Values, want: &Val
 }
 
 fn frame(id: u32, data: [u8; 8]) -> Frame {
-    Frame {
+    let mut f = Frame {
         id,
         len: 8,
-        data,
         ..Frame::default()
-    }
+    };
+    f.data[..8].copy_from_slice(&data);
+    f
 }
 
 // ---- the protocol ----
@@ -478,7 +480,6 @@ fn every_decode_error_names_the_frame() {
         let f = Frame {
             id: 0x200,
             len,
-            data: [0; 8],
             ..Frame::default()
         };
         let e = p.decode(&f).expect_err("wrong length");
@@ -565,9 +566,10 @@ fn counter_tracker_follows_each_id_through_the_wrap() {
     assert_eq!(t.observe(&heartbeat(1)), CounterCheck::InSequence);
     assert_eq!(
         t.observe(&heartbeat(3)),
-        CounterCheck::Jump {
+        CounterCheck::Gap {
             expected: 2,
-            got: 3
+            got: 3,
+            missing: 1
         }
     );
     assert_eq!(
@@ -577,11 +579,18 @@ fn counter_tracker_follows_each_id_through_the_wrap() {
     );
     assert_eq!(
         t.observe(&heartbeat(4)),
-        CounterCheck::Jump {
-            expected: 5,
-            got: 4
-        },
-        "a repeated counter is a jump"
+        CounterCheck::Repeated { got: 4 },
+        "a repeated counter is not a gap"
+    );
+    assert_eq!(
+        t.observe(&heartbeat(2)),
+        CounterCheck::Reordered { got: 2 },
+        "the missing 2 arrives late"
+    );
+    assert_eq!(
+        t.observe(&heartbeat(2)),
+        CounterCheck::Repeated { got: 2 },
+        "and again: a duplicate"
     );
     // Another id has its own sequence.
     let cmd = |counter| Decoded {
@@ -612,14 +621,75 @@ fn counter_tracker_follows_each_id_through_the_wrap() {
     assert_eq!(checks[0], CounterCheck::First);
     let jumps: Vec<_> = checks
         .iter()
-        .filter(|c| matches!(c, CounterCheck::Jump { .. }))
+        .filter(|c| !matches!(c, CounterCheck::InSequence | CounterCheck::First))
         .collect();
     assert_eq!(
         jumps,
-        [&CounterCheck::Jump {
+        [&CounterCheck::Gap {
             expected: 4,
-            got: 5
+            got: 5,
+            missing: 1
         }]
+    );
+}
+
+/// The counts of `counters` (a heartbeat frame per value, through the codec and the counter
+/// tracker) as (gaps, lost, reordered, repeated).
+fn counter_accounting(counters: &[u8]) -> (u64, u64, u64, u64) {
+    let p = protocol();
+    let mut frames = FrameCounters::default();
+    let mut t = CounterTracker::new();
+    for &c in counters {
+        let f = CtrlHeartbeat {
+            alive: 0,
+            state: CtrlState::Levitating,
+        }
+        .encode(c, &p)
+        .frame;
+        frames.received(&p, &f, &mut t).expect("decodes");
+    }
+    (
+        frames.counter_jumps,
+        frames.frames_lost_by_counters,
+        frames.counter_reordered,
+        frames.counter_repeated,
+    )
+}
+
+/// Issue 22, 6: what happened on the bus, not a loss for every surprise. Two frames swapped
+/// (6, 8, 7, 9) lose nothing (it counted 3 jumps and 16 frames lost); a stuck counter repeats
+/// (it counted 24,345 frames lost against 3,249 received); a duplicate repeats; frames really
+/// missing are lost, across the wrap.
+#[test]
+fn counter_accounting_tells_reordered_repeated_and_missing_frames_apart() {
+    assert_eq!(counter_accounting(&[6, 8, 7, 9]), (1, 0, 1, 0), "swapped");
+    assert_eq!(
+        counter_accounting(&[3, 5, 4, 7, 6, 8]),
+        (2, 0, 2, 0),
+        "two swaps"
+    );
+    assert_eq!(counter_accounting(&[5; 3249]), (0, 0, 0, 3248), "stuck");
+    assert_eq!(
+        counter_accounting(&[1, 2, 2, 3]),
+        (0, 0, 0, 1),
+        "duplicated"
+    );
+    assert_eq!(
+        counter_accounting(&[13, 14, 1, 2]),
+        (1, 2, 0, 0),
+        "15 and 0 lost"
+    );
+    assert_eq!(counter_accounting(&[0, 1, 2, 6]), (1, 3, 0, 0), "3 missing");
+    assert_eq!(
+        counter_accounting(&[0, 5, 10, 15, 4]),
+        (4, 16, 0, 0),
+        "bursts lost"
+    );
+    let clean: Vec<u8> = (0..100u8).map(|k| k % 16).collect();
+    assert_eq!(
+        counter_accounting(&clean),
+        (0, 0, 0, 0),
+        "in sequence through the wrap"
     );
 }
 
@@ -692,7 +762,8 @@ proptest! {
         data in any::<[u8; 8]>(),
     ) {
         let p = protocol();
-        let f = Frame { id, len, data, ..Frame::default() };
+        let mut f = Frame { id, len, ..Frame::default() };
+        f.data[..8].copy_from_slice(&data);
         if let Ok(d) = p.decode(&f) {
             let again = d.message.encode(d.counter, &p);
             prop_assert_eq!(again.saturated, 0);
@@ -864,21 +935,19 @@ fn cantools_reads_the_same_bytes_both_ways() {
         let data = theirs["data"].as_str().expect("hex data");
         assert_eq!(
             data,
-            hex(&frame.data),
+            hex(frame.payload()),
             "case {i} {kind:?} {values:?}: cantools encodes other bytes"
         );
-        let mut bytes = [0u8; 8];
-        for (b, pair) in bytes.iter_mut().zip(data.as_bytes().chunks(2)) {
-            *b = u8::from_str_radix(std::str::from_utf8(pair).expect("ascii"), 16).expect("hex");
-        }
-        let len = (data.len() / 2) as u8;
-        let ours = p
-            .decode(&Frame {
-                id: frame.id,
-                len,
-                data: bytes,
-                ..Frame::default()
+        let bytes: Vec<u8> = data
+            .as_bytes()
+            .chunks(2)
+            .map(|pair| {
+                u8::from_str_radix(std::str::from_utf8(pair).expect("ascii"), 16).expect("hex")
             })
+            .collect();
+        let id = u16::try_from(frame.id).expect("a standard id");
+        let ours = p
+            .decode(&Frame::standard(id, &bytes))
             .expect("touchdown decodes cantools' frame");
         assert_eq!(ours.counter, *counter);
         assert_values_close(*kind, &p, &signals(&ours.message), values);

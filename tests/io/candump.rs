@@ -368,7 +368,16 @@ fn bad_lines_fail_with_file_line_and_reason() {
             1,
             "3 hex digits for a standard id or 8",
         ),
-        ("(1.000000) vcan0 123##100\n", 1, "a CAN FD frame"),
+        (
+            "(1.000000) vcan0 123##\n",
+            1,
+            "a CAN FD frame needs a hex flags digit",
+        ),
+        (
+            "(1.000000) vcan0 123##00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000\n",
+            1,
+            "an FD frame has at most 64",
+        ),
         ("(1.000000) vcan0 123#001122334455667788\n", 1, "9 bytes"),
         ("(1.000000) vcan0 123#R9\n", 1, "a remote frame's length"),
         (
@@ -394,7 +403,7 @@ fn bad_lines_fail_with_file_line_and_reason() {
     }
     // A file that is not there, and an export name that cannot label lines.
     let o = touchdown(&["import", "/nonexistent/x.log", "--out", "/tmp/x.mcap"]);
-    assert_eq!(o.code, 1);
+    assert_eq!(o.code, 2, "a missing input is bad input (issue 22, 8)");
     assert!(
         o.stderr.contains("cannot read /nonexistent/x.log"),
         "{}",

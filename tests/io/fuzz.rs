@@ -21,6 +21,7 @@ use touchdown::config::{MachineConfig, PAPER_TOML, Source};
 use touchdown::log::can_frames::read_can_records;
 use touchdown::log::candump::{Line, import, parse_line};
 use touchdown::log::read::{metadata, read_raw_topics, run_config};
+use touchdown::log::recover::{check, recover};
 use touchdown::log::run_log::{TOPIC_EVENTS, TOPIC_ROTOR};
 use touchdown::replay::send::Schedule;
 use touchdown::replay::verify::verify;
@@ -241,15 +242,27 @@ fn fuzz_can_decoder() {
         1 => 0u32..0x800,
         1 => any::<u32>(),
     ];
-    let frame = (id, any::<bool>(), any::<bool>(), 0u8..16, any::<[u8; 8]>()).prop_map(
-        |(id, extended, remote, len, data)| Frame {
-            id,
-            extended,
-            remote,
-            len,
-            data,
-        },
-    );
+    let frame = (
+        id,
+        any::<bool>(),
+        any::<bool>(),
+        any::<bool>(),
+        0u8..72,
+        any::<[u8; 32]>(),
+    )
+        .prop_map(|(id, extended, remote, fd, len, half)| {
+            let mut data = [0u8; 64];
+            data[..32].copy_from_slice(&half);
+            data[32..].copy_from_slice(&half);
+            Frame {
+                id,
+                extended,
+                remote,
+                fd,
+                len,
+                data,
+            }
+        });
     fuzz("can/decode", frame, |frame| {
         match protocol.decode(&frame) {
             Ok(d) => {
@@ -337,10 +350,12 @@ fn small_run_log(path: &Path) {
     run(&config, &scenario, &options).expect("the seed run");
 }
 
-/// The run-log reader behind replay on mutated and truncated bytes of a real log: the raw
-/// reader, the metadata and configuration reader, the CAN frame reader and the send schedule,
-/// and on one case in 100 the whole verify path (configuration, model, replayed steps). Each
-/// reads the log or fails with a message naming the file.
+/// The run-log readers on mutated and truncated bytes of a real log: the raw reader, the
+/// metadata and configuration reader, the CAN frame reader and the send schedule, `log check`,
+/// on one case in 10 `log recover`, and on one case in 100 the whole verify path
+/// (configuration, model, replayed steps). Each reads the log or fails with a message naming
+/// the file, and no single allocation exceeds 16 MiB plus four times the file (a length read
+/// from the file is bounded before anything is allocated).
 #[test]
 fn fuzz_run_log_reader() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -353,6 +368,7 @@ fn fuzz_run_log_reader() {
     let verified = AtomicU64::new(0);
     let case = AtomicU64::new(0);
     let path = dir.path().join("mutated.mcap");
+    let fixed = dir.path().join("recovered.mcap");
     let name = path.display().to_string();
     fuzz(
         "run-log/mutated",
@@ -360,6 +376,7 @@ fn fuzz_run_log_reader() {
         |edits| {
             let mut bytes = original.clone();
             apply(&mut bytes, &edits);
+            common::take_largest_allocation();
             std::fs::write(&path, &bytes).map_err(|e| TestCaseError::fail(e.to_string()))?;
             let named = |r: Result<(), String>| -> Result<(), TestCaseError> {
                 if let Err(m) = r {
@@ -384,10 +401,29 @@ fn fuzz_run_log_reader() {
                     .map(drop)
                     .map_err(|e| e.to_string()),
             )?;
+            named(check(&path).map(drop).map_err(|e| e.to_string()))?;
+            let n = case.load(Ordering::Relaxed);
+            if n.is_multiple_of(10) {
+                match recover(&path, &fixed) {
+                    // What recover writes is complete and holds what it says.
+                    Ok(r) => {
+                        let c = check(&fixed).map_err(|e| TestCaseError::fail(e.to_string()))?;
+                        prop_assert!(c.complete, "{c:?}");
+                        prop_assert_eq!(c.messages, r.messages);
+                    }
+                    Err(e) => prop_assert!(e.to_string().contains(&name), "{e}"),
+                }
+            }
             if case.fetch_add(1, Ordering::Relaxed).is_multiple_of(100) {
                 verified.fetch_add(1, Ordering::Relaxed);
                 named(verify(&path).map(drop).map_err(|e| e.to_string()))?;
             }
+            let largest = common::take_largest_allocation();
+            prop_assert!(
+                largest <= (16 << 20) + 4 * bytes.len(),
+                "an allocation of {largest} bytes for a {}-byte file",
+                bytes.len()
+            );
             Ok(())
         },
     );

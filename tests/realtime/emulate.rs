@@ -198,7 +198,9 @@ fn monitor_receives_the_emulator_state_without_gaps() {
 }
 
 /// SIGTERM in the middle of a real-time run stops the solver, finalizes the log (summary and
-/// indexes written: the Python reader opens it) and prints the report, exit status 0.
+/// indexes written: the Python reader opens it; its `touchdown.summary` says who stopped it)
+/// and prints the report with an INCONCLUSIVE verdict, exit status 143 = 128 + SIGTERM (issue
+/// 22, 3: it was PASS and 0, so a CI job killed by its timeout looked green).
 #[test]
 fn sigterm_mid_run_leaves_a_valid_log() {
     let _one = common::serial();
@@ -223,9 +225,19 @@ fn sigterm_mid_run_leaves_a_valid_log() {
     // SAFETY: kill(2) with a child's pid and a valid signal number has no memory effects.
     assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
     let (code, stdout, stderr) = finish(child, Duration::from_secs(30));
-    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(code, 128 + libc::SIGTERM, "{stderr}");
+    assert!(stderr.contains("stopped by SIGTERM"), "{stderr}");
     let r = json(&stdout);
     assert_eq!(r["interrupted_by"], "SIGTERM", "{r}");
+    assert_eq!(r["verdict"]["status"], "INCONCLUSIVE", "{r}");
+    assert!(r["verdict"]["pass"] == false, "{r}");
+    let summary = touchdown::log::read::metadata(&out, "touchdown.summary")
+        .expect("the log reads")
+        .expect("a touchdown.summary");
+    let logged: serde_json::Value =
+        serde_json::from_str(&summary["summary_json"]).expect("summary JSON");
+    assert_eq!(logged["interrupted_by"], "SIGTERM", "{logged}");
+    assert_eq!(logged["verdict"]["status"], "INCONCLUSIVE", "{logged}");
     let t = r["sim_time_s"].as_f64().expect("time");
     assert!(t > 0.1 && t < 19.0, "stopped at {t} s");
     let check = common::check_mcap(&out);

@@ -140,7 +140,7 @@ fn closed_loop(fault: Fault) -> Verdict {
             emulator.command(Command::Shutdown(reason), &mut sink);
         }
     }
-    Verdict::evaluate(&scenario, &emulator.report(), true)
+    Verdict::evaluate(&scenario, &emulator.report(), scenario.duration_s, true)
 }
 
 #[test]

@@ -147,6 +147,32 @@ fn histogram_quantiles() {
     assert_eq!(h.quantile_ns(1.0), 5_000_000_000);
 }
 
+/// Issue 22, 4: above the histogram's ceiling, percentiles still separate: a run whose every
+/// step is late by more than the ceiling (a catch-up backlog growing to 2.1 s) gets each
+/// percentile within 1/64 of the exact order statistic, never above it, instead of the maximum
+/// for all of them.
+#[test]
+fn histogram_percentiles_above_the_ceiling_stay_apart() {
+    let _one = common::serial();
+    let mut h = Histogram::new(10_000_000);
+    // Lateness growing by 1.0647 ms a step over 2,000 steps: 1.06 ms to 2.129 s.
+    let samples: Vec<u64> = (1..=2000u64).map(|k| k * 1_064_770).collect();
+    for &ns in &samples {
+        h.record(ns);
+    }
+    for q in [0.5, 0.9, 0.99, 0.999] {
+        let exact = samples[(q * 2000.0_f64).ceil() as usize - 1];
+        let got = h.quantile_ns(q);
+        assert!(
+            got >= exact && (got - exact) as f64 <= exact as f64 / 64.0,
+            "q {q}: {got} ns against the exact {exact} ns"
+        );
+    }
+    let p = h.percentiles();
+    assert!(p.p50_us < 0.51 * p.max_us && p.p99_us < p.max_us, "{p:?}");
+    assert_eq!(p.max_us, 2_129_540.0);
+}
+
 /// On the wall clock, 200 steps of 1 ms take at least 199 ms (deadlines are honoured, never
 /// early).
 #[test]

@@ -241,3 +241,167 @@ fn amb_section_is_checked() {
         out.stderr
     );
 }
+
+/// `out` exited 2 within `limit` seconds with a message naming every one of `names` and no
+/// panic.
+fn bad_input(args: &[&str], names: &[&str]) {
+    let started = std::time::Instant::now();
+    let out = run(args);
+    assert_eq!(out.code, 2, "{args:?}: {}", out.stderr);
+    for name in names {
+        assert!(out.stderr.contains(name), "{args:?}: {}", out.stderr);
+    }
+    assert!(!out.stderr.contains("panicked"), "{args:?}: {}", out.stderr);
+    assert!(
+        started.elapsed() < std::time::Duration::from_secs(10),
+        "{args:?}: said only after {:?}",
+        started.elapsed()
+    );
+}
+
+/// Issue 22, 7: a CAN interface that does not exist, or is not CAN, is bad input said at start
+/// (exit 2), by every command that opens one: `rig-controller --can nonexist0` exited 0 saying
+/// nothing, and `emulate --can nonexist0` ran, failed its link three times and then its checks.
+#[test]
+fn a_missing_or_non_can_interface_is_bad_input_said_at_start() {
+    for args in [
+        &[
+            "rig-controller",
+            "--can",
+            "nonexist0",
+            "--duration-s",
+            "0.5",
+        ][..],
+        &["emulate", "--can", "nonexist0", "--duration-s", "0.5"],
+        &["can-traffic", "--can", "nonexist0"],
+        &[
+            "bench-can",
+            "--can",
+            "nonexist0",
+            "--out",
+            "/tmp/bench.mcap",
+        ],
+    ] {
+        bad_input(args, &["--can", "no network interface named \"nonexist0\""]);
+    }
+    // The loopback interface exists on every Linux machine, and is not CAN.
+    bad_input(
+        &["rig-controller", "--can", "lo", "--duration-s", "0.5"],
+        &["--can", "\"lo\" is not a CAN interface"],
+    );
+    bad_input(
+        &["emulate", "--can", "../../etc", "--duration-s", "0.5"],
+        &["--can", "no network interface"],
+    );
+}
+
+/// Issue 22, 8: negative numbers reach their check (they were "unexpected argument '-1'"),
+/// outputs that cannot be written are refused before the run, and bad input files exit 2.
+#[test]
+fn bad_numbers_outputs_and_input_files_exit_2_with_their_names() {
+    bad_input(&["emulate", "--duration-s", "-1"], &["--duration-s"]);
+    bad_input(&["emulate", "--rate-hz", "-5"], &["--rate-hz"]);
+    bad_input(&["emulate", "--cycles", "-1"], &["--cycles"]);
+    bad_input(
+        &["monitor", "--timeout-s", "-1"],
+        &["--timeout-s", "must be positive"],
+    );
+    for args in [
+        &["emulate", "--duration-s", "-1"][..],
+        &["emulate", "--rate-hz", "-5"],
+        &["monitor", "--timeout-s", "-1"],
+    ] {
+        let out = run(args);
+        assert!(
+            !out.stderr.contains("unexpected argument"),
+            "{args:?}: {}",
+            out.stderr
+        );
+    }
+
+    let dir = tempfile::tempdir().expect("temp dir");
+    let folder = dir.path().to_str().expect("utf-8");
+    let missing = dir.path().join("no-such-folder/run.mcap");
+    let missing = missing.to_str().expect("utf-8");
+    bad_input(
+        &["emulate", "--virtual-time", "--out", missing],
+        &["--out", "does not exist"],
+    );
+    bad_input(
+        &["emulate", "--virtual-time", "--out", folder],
+        &["--out", "is a folder"],
+    );
+    let log = dir.path().join("run.mcap");
+    let log_s = log.to_str().expect("utf-8");
+    bad_input(
+        &[
+            "emulate",
+            "--virtual-time",
+            "--out",
+            log_s,
+            "--junit",
+            missing,
+        ],
+        &["--junit", "does not exist"],
+    );
+    assert!(!log.exists(), "refused before the run: no log");
+    bad_input(
+        &["drop", "--model", "reduced", "--out", missing],
+        &["--out", "does not exist"],
+    );
+
+    let garbage = dir.path().join("garbage.mcap");
+    std::fs::write(
+        &garbage,
+        [0x89u8, b'M', b'C', b'A', b'P', 0x30, b'\r', b'\n', 7, 7, 7],
+    )
+    .expect("write");
+    let garbage = garbage.to_str().expect("utf-8");
+    bad_input(&["replay", garbage, "--verify"], &[garbage]);
+    let candump = dir.path().join("out.log");
+    bad_input(
+        &[
+            "export",
+            garbage,
+            "--candump",
+            candump.to_str().expect("utf-8"),
+        ],
+        &[garbage],
+    );
+    let binary = dir.path().join("binary.log");
+    std::fs::write(&binary, [0u8, 159, 146, 150, 255, 0, 1]).expect("write");
+    let binary = binary.to_str().expect("utf-8");
+    bad_input(&["import", binary, "--out", log_s], &[binary]);
+    let absent = dir.path().join("absent.log");
+    let absent = absent.to_str().expect("utf-8");
+    bad_input(&["import", absent, "--out", log_s], &[absent]);
+    let empty = dir.path().join("empty.log");
+    std::fs::write(&empty, "").expect("write");
+    let empty = empty.to_str().expect("utf-8");
+    bad_input(
+        &["import", empty, "--out", log_s],
+        &[empty, "no CAN frames"],
+    );
+}
+
+/// Issue 22, 8: without publishing nothing goes to the publisher, so nothing is dropped (it
+/// reported 600 samples dropped).
+#[test]
+fn no_publish_drops_nothing() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let log = dir.path().join("run.mcap");
+    let out = run(&[
+        "emulate",
+        "--virtual-time",
+        "--no-publish",
+        "--json",
+        "--duration-s",
+        "0.3",
+        "--out",
+        log.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let r: serde_json::Value = serde_json::from_str(out.stdout.trim()).expect("JSON");
+    assert_eq!(r["shm"]["dropped"], 0, "{}", r["shm"]);
+    assert_eq!(r["shm"]["published"], 0, "{}", r["shm"]);
+}

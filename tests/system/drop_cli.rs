@@ -107,7 +107,8 @@ fn drop_rejects_bad_options_and_files() {
         "--out",
         dir.path().to_str().unwrap(),
     ]);
-    assert_eq!(out.code, 1);
+    // A file that is not MCAP is bad input (issue 22, 8).
+    assert_eq!(out.code, 2);
     assert!(out.stderr.contains("x.mcap"), "{}", out.stderr);
 }
 

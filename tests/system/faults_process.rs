@@ -238,15 +238,9 @@ fn sigkill_mid_run_loses_only_the_open_chunk_and_recovers_the_rest() {
     );
 }
 
-/// A complete virtual-time log cut at offsets in its magic, its header, the middle and the end
-/// of each chunk, its summary and its end magic: `log check` says incomplete (exit 2) with the
-/// damage at or before the cut and exactly the chunks that end before the cut; `log recover`
-/// either writes a complete file the Python reader reads with the messages `check` counted, or
-/// (nothing before the header) fails with exit 1 naming the file and the offset. Never a panic.
-#[test]
-fn recover_handles_a_log_cut_at_any_offset() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let log = dir.path().join("whole.mcap");
+/// A complete log of the default scenario, 1 s in virtual time: several chunks.
+fn virtual_time_log(dir: &Path, name: &str) -> PathBuf {
+    let log = dir.join(format!("{name}.mcap"));
     let (code, _, stderr) = finish(
         touchdown(
             &[
@@ -258,13 +252,25 @@ fn recover_handles_a_log_cut_at_any_offset() {
                 "--out",
                 path_str(&log),
             ],
-            &prefix("cuts"),
+            &prefix(name),
         )
         .spawn()
         .expect("spawn"),
         Duration::from_secs(120),
     );
     assert_eq!(code, 0, "{stderr}");
+    log
+}
+
+/// A complete virtual-time log cut at offsets in its magic, its header, the middle and the end
+/// of each chunk, its summary and its end magic: `log check` says incomplete (exit 2) with the
+/// damage at or before the cut and exactly the chunks that end before the cut; `log recover`
+/// either writes a complete file the Python reader reads with the messages `check` counted, or
+/// (nothing before the header) fails with exit 1 naming the file and the offset. Never a panic.
+#[test]
+fn recover_handles_a_log_cut_at_any_offset() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let log = virtual_time_log(dir.path(), "cuts");
     let bytes = std::fs::read(&log).expect("the log");
     let (code, whole, _) = log_check(&log);
     assert_eq!(code, 0, "{whole}");
@@ -350,6 +356,97 @@ fn recover_handles_a_log_cut_at_any_offset() {
     let (code, _, stderr) = log_check(&junk);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains(path_str(&junk)) && stderr.contains("not an MCAP file"));
+}
+
+/// Messages per topic of each chunk of a complete log, read by the independent Python `mcap`
+/// package (`scripts/mcap_chunks.py`): offset, length and counts.
+fn python_chunks(log: &Path) -> Vec<(u64, u64, BTreeMap<String, u64>)> {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/mcap_chunks.py");
+    let listing = common::python_json(&[path_str(&script)], log);
+    listing["chunks"]
+        .as_array()
+        .expect("chunks")
+        .iter()
+        .map(|c| {
+            let counts = serde_json::from_value(c["counts"].clone()).expect("counts");
+            (u(&c["offset"]), u(&c["length"]), counts)
+        })
+        .collect()
+}
+
+/// Issue 22, 1: a log with bytes flipped inside one chunk (16 random bytes: CRC, decompression
+/// or record lengths fail), or with that chunk's record length overwritten (its framing broken):
+/// `log check` reports the damaged stretch by offset and reads every other chunk (exit 2), and
+/// `log recover` keeps every message of the other chunks — the Python reader finds exactly the
+/// original's messages less those of the damaged chunk. Never an abort: before the fix, seeds of
+/// this kind made the mcap crate allocate 3.6e18 bytes.
+#[test]
+fn a_corrupted_chunk_is_reported_by_offset_and_recover_keeps_every_other() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let log = virtual_time_log(dir.path(), "corrupt");
+    let bytes = std::fs::read(&log).expect("the log");
+    let (_, whole, _) = log_check(&log);
+    let chunks = python_chunks(&log);
+    assert!(chunks.len() >= 4, "{chunks:?}");
+    let mut whole_topics: BTreeMap<String, u64> =
+        serde_json::from_value(whole["topics"].clone()).expect("topics");
+    whole_topics.retain(|_, n| *n > 0);
+    let data_end_at = mcap::read::footer(&bytes).expect("a footer").summary_start - 13;
+    let mut rng = touchdown::rng::SplitMix64::new(22);
+    for case in 0..8 {
+        let k = 1 + case % (chunks.len() - 1);
+        let (offset, length, in_chunk) = &chunks[k];
+        let mut damaged = bytes.clone();
+        let framing_broken = case >= 6;
+        if framing_broken {
+            // The record length, just after the opcode.
+            let at = *offset as usize + 1;
+            damaged[at..at + 8].copy_from_slice(&(rng.next_u64() | 1 << 62).to_le_bytes());
+        } else {
+            for _ in 0..16 {
+                let at = offset + 9 + rng.next_u64() % (length - 9);
+                damaged[at as usize] ^= 1 + (rng.next_u64() % 255) as u8;
+            }
+        }
+        let file = dir.path().join(format!("damaged-{case}.mcap"));
+        std::fs::write(&file, &damaged).expect("write");
+        let (code, check, stderr) = log_check(&file);
+        assert_eq!(code, 2, "case {case}: {check} {stderr}");
+        let skipped = check["skipped"].as_array().expect("skipped");
+        assert_eq!(skipped.len(), 1, "case {case}: {check}");
+        assert_eq!(u(&skipped[0]["offset_bytes"]), *offset, "case {case}");
+        // Reading resumes at the next chunk, or at the data end record (opcode, length, CRC)
+        // just before the summary.
+        let next = chunks.get(k + 1).map_or(data_end_at, |c| c.0);
+        let lost = if framing_broken {
+            next - offset
+        } else {
+            *length
+        };
+        assert_eq!(u(&skipped[0]["lost_bytes"]), lost, "case {case}: {check}");
+        assert!(check["damage"].is_null(), "case {case}: {check}");
+        assert!(
+            stderr.contains(&format!("offset {offset}")) && stderr.contains(path_str(&file)),
+            "case {case}: {stderr}"
+        );
+        let expected: BTreeMap<String, u64> = whole_topics
+            .iter()
+            .map(|(t, n)| (t.clone(), n - in_chunk.get(t).copied().unwrap_or(0)))
+            .filter(|(_, n)| *n > 0)
+            .collect();
+        let topics: BTreeMap<String, u64> =
+            serde_json::from_value(check["topics"].clone()).expect("topics");
+        assert_eq!(topics, expected, "case {case}");
+
+        let fixed = dir.path().join(format!("fixed-{case}.mcap"));
+        let (code, recovery, stderr) = log_recover(&file, &fixed);
+        assert_eq!(code, 0, "case {case}: {stderr}");
+        assert_eq!(u(&recovery["lost_bytes"]), lost, "case {case}");
+        let (code, fixed_check, stderr) = log_check(&fixed);
+        assert_eq!(code, 0, "case {case}: {stderr}");
+        assert_eq!(fixed_check["messages"], check["messages"], "case {case}");
+        assert_python_reads_all_of(&fixed, &check);
+    }
 }
 
 /// An emulator publishing its state, killed with SIGKILL, leaves its iceoryx2 node behind; the

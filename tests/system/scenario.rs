@@ -77,7 +77,7 @@ const EXPECTING: &str = "name = \"a <drop> & 'whirl'\"\nduration_s = 1.0\n[expec
 #[test]
 fn the_verdict_holds_each_expectation_at_its_limit() {
     let scenario = parse(EXPECTING).expect("valid");
-    let v = Verdict::evaluate(&scenario, &report(), true);
+    let v = Verdict::evaluate(&scenario, &report(), scenario.duration_s, true);
     let by_name = |n: &str| v.checks.iter().find(|c| c.name == n).expect(n).pass;
     assert!(by_name("shutdown_within_ms"));
     assert!(by_name("drop_detected"));
@@ -89,7 +89,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     let mut late = report();
     late.shutdown_s = Some(0.2082 + 5.001e-3);
     late.backward_whirl = false;
-    let v = Verdict::evaluate(&scenario, &late, true);
+    let v = Verdict::evaluate(&scenario, &late, scenario.duration_s, true);
     assert_eq!(
         v.checks
             .iter()
@@ -103,7 +103,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     none.shutdown_s = None;
     none.shutdown_reason = None;
     none.backward_whirl = false;
-    let v = Verdict::evaluate(&scenario, &none, true);
+    let v = Verdict::evaluate(&scenario, &none, scenario.duration_s, true);
     let failed: Vec<_> = v
         .checks
         .iter()
@@ -115,7 +115,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
     hot.backward_whirl = false;
     hot.max_contact_force_n = 40_000.5;
     hot.max_ball_temp_rise_c = 20.0;
-    let v = Verdict::evaluate(&scenario, &hot, true);
+    let v = Verdict::evaluate(&scenario, &hot, scenario.duration_s, true);
     let failed: Vec<_> = v
         .checks
         .iter()
@@ -141,14 +141,14 @@ fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
     r.shutdown_reason = Some(ShutdownReason::Fault);
     r.controller_heartbeat_timeouts = 1;
     r.controller_heartbeat_max_gap_ms = Some(100.0);
-    let v = Verdict::evaluate(&scenario, &r, true);
+    let v = Verdict::evaluate(&scenario, &r, scenario.duration_s, true);
     assert!(v.pass, "{v:#?}");
     // A shutdown before the trigger does not count as one after it.
     r.shutdown_s = Some(0.21);
     r.controller_heartbeat_max_gap_ms = Some(100.5);
     r.shutdown_reason = Some(ShutdownReason::PowerLoss);
     r.controller_heartbeat_timeouts = 0;
-    let v = Verdict::evaluate(&scenario, &r, true);
+    let v = Verdict::evaluate(&scenario, &r, scenario.duration_s, true);
     let failed: Vec<_> = v
         .checks
         .iter()
@@ -177,7 +177,7 @@ fn without_a_controller_its_expectations_are_skipped_not_failed() {
     let mut r = report();
     r.shutdown_s = None;
     r.backward_whirl = false;
-    let v = Verdict::evaluate(&scenario, &r, false);
+    let v = Verdict::evaluate(&scenario, &r, scenario.duration_s, false);
     assert_eq!(v.skipped, ["shutdown_within_ms", "drop_detected"]);
     let held: Vec<_> = v.checks.iter().map(|c| c.name).collect();
     assert_eq!(
@@ -232,7 +232,7 @@ fn injected_faults_need_their_durations_and_amplitudes() {
 #[test]
 fn junit_xml_parses_and_counts_the_failures() {
     let scenario = parse(EXPECTING).expect("valid");
-    let xml = Verdict::evaluate(&scenario, &report(), true).junit_xml();
+    let xml = Verdict::evaluate(&scenario, &report(), scenario.duration_s, true).junit_xml();
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("verdict.xml");
     std::fs::write(&path, &xml).expect("write");
@@ -303,4 +303,62 @@ fn emulate_exits_nonzero_when_a_scenario_fails() {
         "{}",
         out.stdout
     );
+}
+
+/// Issue 22, 2: a run cut short before its scenario's power loss (`--duration-s 0.1`, power lost
+/// at 0.2 s) exercised none of the drop's checks: its verdict is INCONCLUSIVE, exit 3, each
+/// check marked not exercised, the JUnit file counting them as errors — it was PASS and exit 0.
+/// The whole default run still passes with every check exercised.
+#[test]
+fn a_run_that_ends_before_its_power_loss_is_inconclusive_not_a_pass() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let log = dir.path().join("short.mcap");
+    let junit = dir.path().join("short.xml");
+    let path = |p: &std::path::Path| p.to_str().expect("utf-8").to_string();
+    let args = |duration: &str| {
+        vec![
+            "emulate".to_string(),
+            "--virtual-time".into(),
+            "--no-publish".into(),
+            "--json".into(),
+            "--duration-s".into(),
+            duration.into(),
+            "--out".into(),
+            path(&log),
+            "--junit".into(),
+            path(&junit),
+        ]
+    };
+    let short: Vec<String> = args("0.1");
+    let out = common::run(&short.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(out.code, 3, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("inconclusive") && out.stderr.contains("power_loss at 0.200 s"),
+        "{}",
+        out.stderr
+    );
+    let r: serde_json::Value = serde_json::from_str(out.stdout.trim()).expect("JSON report");
+    let v = &r["verdict"];
+    assert_eq!(v["status"], "INCONCLUSIVE", "{v}");
+    assert_eq!(v["pass"], false, "{v}");
+    let checks = v["checks"].as_array().expect("checks");
+    assert!(!checks.is_empty(), "{v}");
+    for c in checks {
+        assert_eq!(c["exercised"], false, "{c}");
+        assert_eq!(c["pass"], false, "{c}");
+    }
+    let xml = std::fs::read_to_string(&junit).expect("JUnit");
+    assert!(
+        xml.contains(&format!("errors=\"{}\"", checks.len() + 1)) && xml.contains("failures=\"0\""),
+        "{xml}"
+    );
+
+    let whole: Vec<String> = args("1");
+    let out = common::run(&whole.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let r: serde_json::Value = serde_json::from_str(out.stdout.trim()).expect("JSON report");
+    assert_eq!(r["verdict"]["status"], "PASS", "{r}");
+    for c in r["verdict"]["checks"].as_array().expect("checks") {
+        assert_eq!(c["exercised"], true, "{c}");
+    }
 }

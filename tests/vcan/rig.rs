@@ -233,6 +233,19 @@ fn malformed_traffic_from_a_third_process_changes_no_verdict() {
         .expect("can-traffic");
     assert!(traffic.status.success());
     let sent: Value = serde_json::from_slice(&traffic.stdout).expect("traffic JSON");
+    // Issue 22, 5: CAN FD frames from an independent tool, 8 bytes on a protocol id: the
+    // kernel hands them only to FD sockets, and a classic socket never saw them.
+    const CANGEN_FD_FRAMES: u64 = 1000;
+    let cangen = Command::new("cangen")
+        .args(["vcan0", "-f", "-I", "200", "-L", "8", "-g", "0", "-n"])
+        .arg(CANGEN_FD_FRAMES.to_string())
+        .output()
+        .expect("cangen (can-utils)");
+    assert!(
+        cangen.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cangen.stderr)
+    );
     let mut stdout = String::new();
     use std::io::Read as _;
     emu.stdout
@@ -264,6 +277,8 @@ fn malformed_traffic_from_a_third_process_changes_no_verdict() {
         assert_eq!(u(&bad["wrong_length"]), u(&sent["wrong_length"]));
         assert_eq!(u(&bad["remote"]), u(&sent["remote"]));
         assert_eq!(u(&bad["out_of_range"]), u(&sent["out_of_range"]));
+        assert!(u(&sent["fd"]) > 0, "{sent}");
+        assert_eq!(u(&bad["fd"]), u(&sent["fd"]) + CANGEN_FD_FRAMES, "{bad}");
     }
     assert_eq!(u(&report["can"]["frames"]["bad"]["wrong_direction"]), 0);
 }
