@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""The soak: emulator and reference controller as separate processes on a CAN interface,
-N drop cycles (levitated at speed, mains lost, the drop and the coast, mains back,
+"""The soak: emulator and reference controller as separate processes on a CAN interface (or,
+with --can loopback, the emulator alone in real time with the reference controller on its
+in-process bus), N drop cycles (levitated at speed, mains lost, the drop and the coast, mains back,
 re-levitation and spin-up: configs/scenarios/soak-cycle.toml), then the checks:
 
 - every drop detected by the controller and matched, in order, to the emulator's own record;
@@ -9,10 +10,12 @@ re-levitation and spin-up: configs/scenarios/soak-cycle.toml), then the checks:
 - the MCAP log valid to the Python `mcap` reader, its /can channels as long as the counts;
 - resident memory of both processes flat after the first cycle (growth < 5 %), and no leak:
   peak anonymous memory of the second half of the cycles within 2 % of that of cycles 2 to N/2;
+- the emulator's open file descriptors flat after the first cycle, and its log growing by the
+  same number of bytes a cycle in both halves of the run (within 5 %);
 - both processes exit cleanly (no panic).
 
 Prints the figures and writes a JUnit XML verdict; exits 1 if a check fails.
-Usage: soak.py --can vcan0 --cycles 20 --out DIR [--touchdown BIN]
+Usage: soak.py --can vcan0|loopback --cycles 20 --out DIR [--touchdown BIN]
 """
 
 import argparse
@@ -41,6 +44,21 @@ def memory_kib(pid):
     return (fields.get("VmRSS"), fields.get("RssAnon"), fields.get("RssFile"))
 
 
+def open_fds(pid):
+    """Open file descriptors of a process; None if gone."""
+    try:
+        return len(os.listdir(f"/proc/{pid}/fd"))
+    except OSError:
+        return None
+
+
+def file_bytes(path):
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return None
+
+
 def has_thread(pid, name):
     try:
         for t in os.listdir(f"/proc/{pid}/task"):
@@ -54,7 +72,8 @@ def has_thread(pid, name):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--can", default="vcan0")
+    ap.add_argument("--can", default="vcan0",
+                    help="a SocketCAN interface, or loopback: the in-process bus and controller")
     ap.add_argument("--cycles", type=int, default=20)
     ap.add_argument("--out", default="target/soak")
     ap.add_argument("--touchdown", default="target/release/touchdown")
@@ -63,48 +82,68 @@ def main():
     log = os.path.join(a.out, "soak.mcap")
     started = time.monotonic()
 
-    ctrl = subprocess.Popen(
-        [a.touchdown, "rig-controller", "--can", a.can, "--json",
-         # The software-emulated guest stalls for tens of milliseconds at times.
-         "--feedback-timeout-ms", "500"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    emu = subprocess.Popen(
-        [a.touchdown, "emulate", "--can", a.can, "--scenario", "configs/scenarios/soak-cycle.toml",
-         "--cycles", str(a.cycles), "--no-publish", "--no-realtime", "--json", "--out", log],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    in_process = a.can == "loopback"
+    emu_cmd = [a.touchdown, "emulate", "--scenario", "configs/scenarios/soak-cycle.toml",
+               "--cycles", str(a.cycles), "--no-publish", "--json", "--out", log]
+    ctrl = None
+    if not in_process:
+        ctrl = subprocess.Popen(
+            [a.touchdown, "rig-controller", "--can", a.can, "--json",
+             # The software-emulated guest stalls for tens of milliseconds at times.
+             "--feedback-timeout-ms", "500"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        emu_cmd += ["--can", a.can, "--no-realtime"]
+    emu = subprocess.Popen(emu_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
-    # Resident memory of both while the loop runs (from the bridge thread's start).
+    # Resident memory of both, the emulator's open files and its log's size while the loop runs
+    # (from the bridge thread's start).
     samples = []
     while emu.poll() is None:
         if has_thread(emu.pid, "touchdown-can"):
-            samples.append((time.monotonic(), memory_kib(emu.pid), memory_kib(ctrl.pid)))
+            samples.append((time.monotonic(), memory_kib(emu.pid),
+                            memory_kib(ctrl.pid) if ctrl else None,
+                            open_fds(emu.pid), file_bytes(log)))
         time.sleep(0.25)
     emu_out, emu_err = emu.communicate()
     with open(os.path.join(a.out, "rss.csv"), "w") as f:
         f.write("wall_s,emulator_rss_kib,emulator_anon_kib,emulator_file_kib,"
                 "controller_rss_kib,controller_anon_kib,controller_file_kib\n")
-        for t, e, c in samples:
-            if e and c:
-                f.write(f"{t - started:.2f},{','.join(map(str, e + c))}\n")
-    ctrl.send_signal(signal.SIGTERM)
-    ctrl_out, ctrl_err = ctrl.communicate(timeout=60)
-    wall_s = time.monotonic() - started
-
+        for t, e, c, _, _ in samples:
+            if e and (c or in_process):
+                f.write(f"{t - started:.2f},{','.join(map(str, e + (c or ('', '', ''))))}\n")
+    with open(os.path.join(a.out, "files.csv"), "w") as f:
+        f.write("wall_s,emulator_open_fds,log_bytes\n")
+        for t, _, _, fds, size in samples:
+            f.write(f"{t - started:.2f},{fds},{size}\n")
     checks = []
 
     def check(name, ok, detail):
         checks.append((name, bool(ok), detail))
 
-    check("emulator_exit", emu.returncode == 0,
-          f"exit {emu.returncode}; {emu_err.decode(errors='replace')[-400:]}")
-    check("controller_exit", ctrl.returncode == 0,
-          f"exit {ctrl.returncode}; {ctrl_err.decode(errors='replace')[-400:]}")
+    ctrl_out = b"null"
+    if ctrl:
+        ctrl.send_signal(signal.SIGTERM)
+        ctrl_out, ctrl_err = ctrl.communicate(timeout=60)
+        check("controller_exit", ctrl.returncode == 0,
+              f"exit {ctrl.returncode}; {ctrl_err.decode(errors='replace')[-400:]}")
+    wall_s = time.monotonic() - started
     try:
         r = json.loads(emu_out)
-        c = json.loads(ctrl_out)
-    except ValueError as e:
+        c = r["controller"] if in_process else json.loads(ctrl_out)
+    except (ValueError, KeyError) as e:
+        check("emulator_exit", emu.returncode == 0,
+              f"exit {emu.returncode}; {emu_err.decode(errors='replace')[-400:]}")
         check("reports", False, f"unreadable JSON report: {e}")
         return finish(a, checks, {})
+    # Exit 3 is an INCONCLUSIVE verdict: an emulator behind real time (the software-emulated
+    # guest runs at a fraction of it) cannot vouch for the controller's timing, and says so;
+    # the soak checks the counts and sequences below, which do not depend on it.
+    verdict = r.get("verdict") or {}
+    lost_real_time = (verdict.get("status") == "INCONCLUSIVE"
+                      and all("lost real time" in w for w in verdict.get("inconclusive", [])))
+    check("emulator_exit", emu.returncode == 0 or (emu.returncode == 3 and lost_real_time),
+          f"exit {emu.returncode}; verdict {verdict.get('status')}; "
+          f"{emu_err.decode(errors='replace')[-400:]}")
 
     drops = r["drop"]["drops"]
     cdrops = c["drops"]
@@ -178,7 +217,7 @@ def main():
     if len(samples) >= 2 * a.cycles and a.cycles >= 4:
         t0, t1 = samples[0][0], samples[-1][0]
         per_cycle = (t1 - t0) / a.cycles
-        for i, who in ((1, "emulator"), (2, "controller")):
+        for i, who in ((1, "emulator"),) if in_process else ((1, "emulator"), (2, "controller")):
             def peak(first, last):
                 return max((m[i][1] for m in samples
                             if m[i] and t0 + first * per_cycle <= m[0] < t0 + last * per_cycle),
@@ -203,6 +242,29 @@ def main():
             check(f"{who}_memory_flat", rss_growth < 5.0,
                   f"resident {base} KiB after the first cycle, at most {top} KiB "
                   f"({rss_growth:+.2f} %, limit +5 %)")
+        later = [m for m in samples if m[0] >= t0 + per_cycle and m[3] is not None]
+        fds = [m[3] for m in later]
+        figures["emulator_open_fds_after_cycle_1"] = fds[0] if fds else None
+        figures["emulator_open_fds_max"] = max(fds) if fds else None
+        check("emulator_files_flat", bool(fds) and max(fds) == fds[0],
+              f"{fds[0] if fds else None} open file descriptors after the first cycle, "
+              f"at most {max(fds) if fds else None} (limit: no growth)")
+
+        def log_at(cycle):
+            near = [m[4] for m in samples if m[4] is not None and m[0] >= t0 + cycle * per_cycle]
+            return near[0] if near else None
+        half = a.cycles // 2
+        first, middle, last = log_at(1), log_at(half), log_at(a.cycles - 1)
+        if None not in (first, middle, last) and half > 1:
+            early = (middle - first) / (half - 1)
+            late = (last - middle) / (a.cycles - 1 - half)
+            figures["log_bytes_per_cycle_early"] = round(early)
+            figures["log_bytes_per_cycle_late"] = round(late)
+            check("log_growth_flat", abs(late - early) <= 0.05 * early,
+                  f"the log grew {early:.0f} bytes a cycle in cycles 2-{half}, {late:.0f} in "
+                  f"cycles {half + 1}-{a.cycles - 1} (limit ±5 %)")
+        else:
+            check("log_growth_flat", False, "the log's size was not sampled through the run")
     else:
         check("memory_sampled", False, f"only {len(samples)} memory samples for {a.cycles} cycles")
     return finish(a, checks, figures)

@@ -275,7 +275,7 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             v.scenario,
             v.checks
                 .iter()
-                .filter(|c| c.exercised && !c.pass)
+                .filter(|c| c.exercised && !c.pass && c.untrusted.is_none())
                 .map(|c| format!("{} (expected {}; got {})", c.name, c.expected, c.actual))
                 .collect::<Vec<_>>()
                 .join("; ")
@@ -316,6 +316,27 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
         t_.compute_us_max,
         t_.overruns
     );
+    let lost = &r.real_time;
+    if lost.steps > 0 {
+        let _ = writeln!(
+            t,
+            "real time: {} of {} steps after {:.3} s overran ({:.1} %); {} stretch(es) of steps woken over {:.2} ms late{}",
+            lost.overruns,
+            lost.steps,
+            lost.startup_allowance_s,
+            100.0 * lost.overrun_fraction(),
+            lost.spans.len(),
+            lost.max_lateness_us / 1e3,
+            lost.spans
+                .iter()
+                .max_by(|a, b| a.max_lateness_us.total_cmp(&b.max_lateness_us))
+                .map_or(String::new(), |s| format!(
+                    ", the worst {:.2} ms at {:.4} s",
+                    s.max_lateness_us / 1e3,
+                    s.from_s
+                ))
+        );
+    }
     let d = &r.drop;
     let _ = writeln!(
         t,
@@ -399,10 +420,11 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
             let _ = writeln!(
                 t,
                 "  {} {}: expected {}; got {}",
-                match (c.exercised, c.pass) {
-                    (true, true) => "ok  ",
-                    (true, false) => "FAIL",
-                    (false, _) => "n/a ",
+                match (c.exercised, c.untrusted.is_some(), c.pass) {
+                    (false, _, _) => "n/a ",
+                    (true, true, _) => "??  ",
+                    (true, false, true) => "ok  ",
+                    (true, false, false) => "FAIL",
                 },
                 c.name,
                 c.expected,

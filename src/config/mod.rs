@@ -26,14 +26,14 @@ pub use drop::{BallDynamics, DropConfig, SupportKind};
 pub use rotor::{
     DiskConfig, MaterialConfig, RotorConfig, SectionConfig, SupportConfig, UnbalanceConfig,
 };
-pub use rt::RtConfig;
+pub use rt::{RealTimeBudget, RtConfig};
 pub use sfd::{
     SfdCavitation, SfdConfig, SfdEndCondition, SfdFile, SfdMeshConfig, SfdTableConfig,
     load_sfd_file, sfd_from_toml_str,
 };
 pub use test_hooks::{
-    HookBearing, HookQuantity, NonFiniteHook, NonFiniteValue, PenetrationPushHook, SlowStepHook,
-    TestHooks,
+    ClockJumpHook, HookBearing, HookQuantity, NonFiniteHook, NonFiniteValue, PenetrationPushHook,
+    SlowStepHook, TestHooks,
 };
 
 /// The paper's machine (`configs/paper.toml`), built in so that every command has a default.

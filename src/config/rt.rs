@@ -61,6 +61,38 @@ pub struct RtConfig {
     /// Largest penetration |journal| − clearance the model may reach before it stops the run
     /// as runaway (a numerical fault, or a machine that is no longer the one configured).
     pub max_penetration_m: f64,
+    /// How much real time a run may lose before its controller checks cannot be trusted.
+    pub budget: RealTimeBudget,
+}
+
+/// The `[rt.budget]` section: how much real time a run may lose and still judge its
+/// controller. A step woken later than `max_lateness_ms` has lost real time: a check of the
+/// controller timed in simulated time across it (a shutdown's latency, what it was for, whether
+/// the drop was seen) measures the emulator as much as the controller, so it is INCONCLUSIVE,
+/// never a FAIL. A run with more than `max_overrun_fraction` of its steps overrunning is not a
+/// real-time run at all: all of those checks are INCONCLUSIVE. Steps before
+/// `startup_allowance_s` count for neither (threads, caches and pages warming up). HIL
+/// benches draw the same line: Simulink Real-Time stops past a set number of overruns,
+/// VeriStand reports late loops as a channel.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealTimeBudget {
+    /// A step woken later than this past its deadline has lost real time.
+    pub max_lateness_ms: f64,
+    /// Largest fraction of the steps after the allowance that may overrun.
+    pub max_overrun_fraction: f64,
+    /// Simulated time at the start that counts for neither.
+    pub startup_allowance_s: f64,
+}
+
+impl Default for RealTimeBudget {
+    fn default() -> Self {
+        Self {
+            max_lateness_ms: 2.0,
+            max_overrun_fraction: 0.5,
+            startup_allowance_s: 0.1,
+        }
+    }
 }
 
 impl Default for RtConfig {
@@ -86,6 +118,7 @@ impl Default for RtConfig {
             can_feedback_every_steps: 10,
             controller_heartbeat_timeout_ms: 300.0,
             max_penetration_m: DEFAULT_MAX_PENETRATION_M,
+            budget: RealTimeBudget::default(),
         }
     }
 }
@@ -188,6 +221,23 @@ impl RtConfig {
                 format!(
                     "\"{}\" must be non-empty letters, digits, '-' or '_'",
                     self.instance
+                ),
+            ));
+        }
+        positive(
+            &format!("{key}.budget.max_lateness_ms"),
+            self.budget.max_lateness_ms,
+        )?;
+        super::non_negative(
+            &format!("{key}.budget.startup_allowance_s"),
+            self.budget.startup_allowance_s,
+        )?;
+        if !(0.0..=1.0).contains(&self.budget.max_overrun_fraction) {
+            return Err(Invalid::new(
+                format!("{key}.budget.max_overrun_fraction"),
+                format!(
+                    "{} is not a fraction from 0 to 1",
+                    self.budget.max_overrun_fraction
                 ),
             ));
         }

@@ -18,6 +18,19 @@ pub struct TestHooks {
     pub penetration_push: Option<PenetrationPushHook>,
     /// Make every Nth solver step slow, to exercise the overrun policy.
     pub slow_step: Option<SlowStepHook>,
+    /// Make the solver's clock jump forward once, as a stalled machine looks to the loop.
+    pub clock_jump: Option<ClockJumpHook>,
+}
+
+/// `clock_jump = { at_s = 0.2075, jump_ms = 10.0 }`: when the loop's clock reaches `at_s`, it
+/// reads `jump_ms` later than it is, so the steps from there wake late and catch up.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClockJumpHook {
+    /// When the jump happens, on the loop's clock (seconds since the run's start).
+    pub at_s: f64,
+    /// How far the clock jumps.
+    pub jump_ms: f64,
 }
 
 /// An auxiliary or magnetic bearing, as the hooks name it.
@@ -158,6 +171,16 @@ impl TestHooks {
                 return Err(Invalid::new(
                     format!("{key}.slow_step.sleep_ms"),
                     format!("{} ms is longer than a second", h.sleep_ms),
+                ));
+            }
+        }
+        if let Some(h) = &self.clock_jump {
+            non_negative(&format!("{key}.clock_jump.at_s"), h.at_s)?;
+            positive(&format!("{key}.clock_jump.jump_ms"), h.jump_ms)?;
+            if h.jump_ms > 10_000.0 {
+                return Err(Invalid::new(
+                    format!("{key}.clock_jump.jump_ms"),
+                    format!("{} ms is longer than 10 s", h.jump_ms),
                 ));
             }
         }

@@ -10,6 +10,7 @@
 use serde::Serialize;
 
 use super::DropReport;
+use crate::rt::timing::LostTime;
 use crate::scenario::{Injection, Scenario, Trigger};
 
 /// One expectation held to the run.
@@ -25,6 +26,9 @@ pub struct Check {
     pub pass: bool,
     /// Whether the run exercised it: its trigger happened.
     pub exercised: bool,
+    /// Why its result cannot be trusted, when it cannot: the emulator lost real time while it
+    /// was measured. Its result stands as measured, but neither passes nor fails the run.
+    pub untrusted: Option<String>,
 }
 
 /// What a verdict says.
@@ -59,6 +63,12 @@ pub struct Verdict {
     pub checks: Vec<Check>,
     /// Expectations of the controller not held because the run had none (no CAN bus).
     pub skipped: Vec<&'static str>,
+    /// What the shutdown's latency is measured from.
+    #[serde(skip)]
+    shutdown_after: Trigger,
+    /// The shutdown's deadline after it, when the scenario sets one.
+    #[serde(skip)]
+    shutdown_within_ms: Option<f64>,
     /// PASS, FAIL or INCONCLUSIVE.
     pub status: Status,
     /// Why the run does not show that the checks hold, when it does not.
@@ -66,6 +76,11 @@ pub struct Verdict {
     /// The status is PASS.
     pub pass: bool,
 }
+
+/// How long before a timed check's trigger lost real time still counts against it: the
+/// reference supervisor's feedback watchdog (`rig::controller::Periods`), so a stall that
+/// starts the controller's reaction is inside.
+const TIMED_CHECK_LEAD_S: f64 = 0.02;
 
 /// The expectations that are about the controller.
 const CONTROLLER_CHECKS: [&str; 5] = [
@@ -123,6 +138,82 @@ impl Verdict {
         v
     }
 
+    /// Holds the checks of the controller that are timed in simulated time (the shutdown's
+    /// latency and reason, whether the drop was seen) to the real time the run kept, `lost`: a
+    /// check measured while a step woke later than the bound, from
+    /// [`TIMED_CHECK_LEAD_S`] before its trigger to the shutdown (without one, to when it was
+    /// due; the run's end at `end_s` at the latest), or any such check in a run whose overrun
+    /// fraction exceeds `max_overrun_fraction`, is untrusted. The heartbeat checks are timed on the bridge's wall clock and the model's
+    /// checks in simulated time, which lost real time does not change.
+    pub fn judge_real_time(
+        &mut self,
+        report: &DropReport,
+        lost: &LostTime,
+        max_overrun_fraction: f64,
+        end_s: f64,
+    ) {
+        let overrun = lost.overrun_fraction() > max_overrun_fraction;
+        if overrun {
+            self.inconclusive.push(format!(
+                "the emulator lost real time: {} of {} steps after the first {:.3} s overran \
+                 ({:.1} %, the budget is {:.1} %)",
+                lost.overruns,
+                lost.steps,
+                lost.startup_allowance_s,
+                100.0 * lost.overrun_fraction(),
+                100.0 * max_overrun_fraction
+            ));
+        }
+        let trigger_s = match self.shutdown_after {
+            Trigger::PowerGoodLost => report.power_good_lost_s,
+            Trigger::Touchdown => report.touchdown_time_s,
+            Trigger::CanSilence => report.can_silence_s,
+        };
+        // The window ends with the shutdown, or when it was due (the run's end without a
+        // deadline): lost time after that changes neither what came nor what did not.
+        let due_s = self
+            .shutdown_within_ms
+            .map_or(f64::INFINITY, |ms| ms * 1e-3);
+        let window_end_s = |from_s: f64| {
+            report
+                .shutdown_s
+                .filter(|&s| s >= from_s)
+                .unwrap_or(from_s + due_s)
+                .min(end_s)
+        };
+        for c in &mut self.checks {
+            let from_s = match c.name {
+                "shutdown_within_ms" | "shutdown_reason" => trigger_s,
+                "drop_detected" => report.drop_start_s,
+                _ => continue,
+            };
+            if !c.exercised {
+                continue;
+            }
+            if overrun {
+                c.untrusted = Some(format!(
+                    "the emulator lost real time: it overran on {:.1} % of its steps",
+                    100.0 * lost.overrun_fraction()
+                ));
+                continue;
+            }
+            let Some(from_s) = from_s else { continue };
+            if let Some(span) = lost.worst_in(from_s - TIMED_CHECK_LEAD_S, window_end_s(from_s)) {
+                let why = format!(
+                    "measured while the emulator lost real time: steps up to {:.2} ms late \
+                     (the budget is {:.2} ms) from {:.4} s to {:.4} s",
+                    span.max_lateness_us / 1e3,
+                    lost.max_lateness_us / 1e3,
+                    span.from_s,
+                    span.to_s
+                );
+                self.inconclusive.push(format!("{}: {why}", c.name));
+                c.untrusted = Some(why);
+            }
+        }
+        self.settle();
+    }
+
     /// Marks the verdict INCONCLUSIVE for `reason` (a run stopped by a signal) unless an
     /// exercised check fails.
     pub fn cannot_vouch(&mut self, reason: String) {
@@ -132,9 +223,18 @@ impl Verdict {
 
     /// The status from the checks and the reasons.
     fn settle(&mut self) {
-        self.status = if self.checks.iter().any(|c| c.exercised && !c.pass) {
+        self.status = if self
+            .checks
+            .iter()
+            .any(|c| c.exercised && !c.pass && c.untrusted.is_none())
+        {
             Status::Fail
-        } else if self.checks.iter().any(|c| !c.exercised) || !self.inconclusive.is_empty() {
+        } else if self
+            .checks
+            .iter()
+            .any(|c| !c.exercised || c.untrusted.is_some())
+            || !self.inconclusive.is_empty()
+        {
             Status::Inconclusive
         } else {
             Status::Pass
@@ -178,6 +278,7 @@ impl Verdict {
                 },
                 pass: latency.is_some_and(|l| l <= limit),
                 exercised: shutdown_trigger_s.is_some(),
+                untrusted: None,
             });
         }
         if let Some(want) = &e.shutdown_reason {
@@ -191,6 +292,7 @@ impl Verdict {
                 ),
                 pass: got == Some(want.as_str()),
                 exercised: shutdown_trigger_s.is_some() || got.is_some(),
+                untrusted: None,
             });
         }
         if let Some(want) = e.drop_detected {
@@ -213,6 +315,7 @@ impl Verdict {
                 ),
                 pass: detected == want,
                 exercised: dropped,
+                untrusted: None,
             });
         }
         if let Some(limit) = e.max_heartbeat_gap_ms {
@@ -226,6 +329,7 @@ impl Verdict {
                 ),
                 pass: gap.is_some_and(|g| g <= limit),
                 exercised: true,
+                untrusted: None,
             });
         }
         if let Some(want) = e.heartbeat_timeouts {
@@ -235,6 +339,7 @@ impl Verdict {
                 actual: format!("{}", report.controller_heartbeat_timeouts),
                 pass: report.controller_heartbeat_timeouts == want,
                 exercised: true,
+                untrusted: None,
             });
         }
         if let Some(want) = e.backward_whirl {
@@ -247,6 +352,7 @@ impl Verdict {
                 ),
                 pass: report.backward_whirl == want,
                 exercised: dropped,
+                untrusted: None,
             });
         }
         if let Some(limit) = e.max_contact_force_n {
@@ -256,6 +362,7 @@ impl Verdict {
                 actual: format!("{:.0} N", report.max_contact_force_n),
                 pass: report.max_contact_force_n <= limit,
                 exercised: dropped,
+                untrusted: None,
             });
         }
         if let Some(limit) = e.max_ball_temp_rise_c {
@@ -265,6 +372,7 @@ impl Verdict {
                 actual: format!("{:.2} °C", report.max_ball_temp_rise_c),
                 pass: report.max_ball_temp_rise_c <= limit,
                 exercised: dropped,
+                untrusted: None,
             });
         }
         for c in &mut checks {
@@ -277,6 +385,8 @@ impl Verdict {
             scenario: scenario.name.clone(),
             checks,
             skipped: Vec::new(),
+            shutdown_after: e.shutdown_after,
+            shutdown_within_ms: e.shutdown_within_ms,
             status: Status::Pass,
             inconclusive: Vec::new(),
             pass: true,
@@ -288,13 +398,10 @@ impl Verdict {
     /// exercised, and when the run cannot vouch for itself one more test case, `run`, with an
     /// `<error>` giving why.
     pub fn junit_xml(&self) -> String {
-        let failures = self
-            .checks
-            .iter()
-            .filter(|c| c.exercised && !c.pass)
-            .count();
+        let judged = |c: &Check| c.exercised && c.untrusted.is_none();
+        let failures = self.checks.iter().filter(|c| judged(c) && !c.pass).count();
         let run_error = self.status == Status::Inconclusive;
-        let errors = self.checks.iter().filter(|c| !c.exercised).count() + usize::from(run_error);
+        let errors = self.checks.iter().filter(|c| !judged(c)).count() + usize::from(run_error);
         let tests = self.checks.len() + self.skipped.len() + usize::from(run_error);
         let skipped = self.skipped.len();
         let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
@@ -307,7 +414,7 @@ impl Verdict {
                 "    <testcase classname=\"touchdown.scenario\" name=\"{}\">",
                 xml_escape(c.name)
             );
-            let element = match (c.exercised, c.pass) {
+            let element = match (judged(c), c.pass) {
                 (true, true) => {
                     x += "</testcase>\n";
                     continue;
@@ -315,11 +422,16 @@ impl Verdict {
                 (true, false) => "failure",
                 (false, _) => "error",
             };
+            let untrusted = c
+                .untrusted
+                .as_ref()
+                .map_or(String::new(), |u| format!(" (untrusted: {u})"));
             x += &format!(
-                "\n      <{element} message=\"{}\">expected {}; got {}</{element}>\n    </testcase>\n",
+                "\n      <{element} message=\"{}\">expected {}; got {}{}</{element}>\n    </testcase>\n",
                 xml_escape(&c.actual),
                 xml_escape(&c.expected),
-                xml_escape(&c.actual)
+                xml_escape(&c.actual),
+                xml_escape(&untrusted)
             );
         }
         for name in &self.skipped {

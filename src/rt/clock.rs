@@ -46,6 +46,53 @@ impl Clock for MonotonicClock {
     }
 }
 
+/// A clock that reads `jump_ns` late from the moment `inner` reaches `at_ns`, as a machine that
+/// stalled looks to a loop: the steps from there wake late and catch up. A test hook
+/// (`[test_hooks] clock_jump`), so that lost real time can be injected into any run.
+#[derive(Debug, Clone)]
+pub struct JumpingClock<C> {
+    inner: C,
+    at_ns: u64,
+    jump_ns: u64,
+}
+
+impl<C: Clock> JumpingClock<C> {
+    /// `inner`, jumping forward by `jump_ns` at `at_ns`.
+    pub fn new(inner: C, at_ns: u64, jump_ns: u64) -> Self {
+        Self {
+            inner,
+            at_ns,
+            jump_ns,
+        }
+    }
+
+    fn offset_ns(&self, inner_ns: u64) -> u64 {
+        if inner_ns >= self.at_ns {
+            self.jump_ns
+        } else {
+            0
+        }
+    }
+}
+
+impl<C: Clock> Clock for JumpingClock<C> {
+    fn now_ns(&self) -> u64 {
+        let t = self.inner.now_ns();
+        t.saturating_add(self.offset_ns(t))
+    }
+
+    fn wait_until_ns(&mut self, deadline_ns: u64) {
+        // A deadline before the jump waits on the inner clock as it is; one after it, less the
+        // jump (the inner clock has that much less to go).
+        let inner_deadline = if deadline_ns >= self.at_ns.saturating_add(self.jump_ns) {
+            deadline_ns - self.jump_ns
+        } else {
+            deadline_ns.min(self.at_ns)
+        };
+        self.inner.wait_until_ns(inner_deadline);
+    }
+}
+
 /// Virtual time: waiting jumps to the deadline, and work takes only the time the caller says it
 /// takes ([`VirtualClock::advance_ns`]). The same loop then runs as fast as the CPU allows,
 /// deterministically.

@@ -149,3 +149,108 @@ pub struct StepTiming {
     /// Overruns counted so far.
     pub overruns: u64,
 }
+
+/// Most stretches of lost real time a run keeps apart (the default run had 7 on this project's
+/// shared 2-core VM); later ones join the last.
+const LOST_SPANS: usize = 256;
+
+/// A stretch of steps woken later than the lateness bound, in simulated time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LostSpan {
+    /// Simulated time of its first late step.
+    pub from_s: f64,
+    /// Simulated time of its last late step.
+    pub to_s: f64,
+    /// Its largest lateness.
+    pub max_lateness_us: f64,
+    /// Late steps in it.
+    pub steps: u64,
+}
+
+/// Where a fixed-step run lost real time: the stretches of steps woken later than a bound, and
+/// the overruns, both counted after a start-up allowance. Recording never allocates.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LostTime {
+    /// The lateness bound.
+    pub max_lateness_us: f64,
+    /// Simulated time at the start that is not counted.
+    pub startup_allowance_s: f64,
+    /// The stretches, in order (at most 256: a later one joins the last).
+    pub spans: Vec<LostSpan>,
+    /// Steps counted (after the allowance).
+    pub steps: u64,
+    /// Overruns among them.
+    pub overruns: u64,
+    /// Late steps closer than this in simulated time join one stretch.
+    #[serde(skip)]
+    join_s: f64,
+    /// The loop's overrun count when counting started.
+    #[serde(skip)]
+    overruns_before: Option<u64>,
+}
+
+impl LostTime {
+    /// A record of a run with steps of `step_s`, lateness bound `max_lateness_ns`, not counting
+    /// the first `startup_allowance_s` (the stretches' storage is allocated here).
+    pub fn new(max_lateness_ns: u64, startup_allowance_s: f64, step_s: f64) -> Self {
+        Self {
+            max_lateness_us: max_lateness_ns as f64 / 1e3,
+            startup_allowance_s,
+            spans: Vec::with_capacity(LOST_SPANS),
+            steps: 0,
+            overruns: 0,
+            join_s: (10.0 * step_s).max(max_lateness_ns as f64 * 1e-9),
+            overruns_before: None,
+        }
+    }
+
+    /// Records a step at simulated time `sim_time_s`, woken `lateness_ns` late, with the loop's
+    /// overrun count `overruns` so far.
+    pub fn record(&mut self, sim_time_s: f64, lateness_ns: u64, overruns: u64) {
+        if sim_time_s < self.startup_allowance_s {
+            return;
+        }
+        let before = *self.overruns_before.get_or_insert(overruns);
+        self.steps += 1;
+        self.overruns = overruns - before.min(overruns);
+        let lateness_us = lateness_ns as f64 / 1e3;
+        if lateness_us <= self.max_lateness_us {
+            return;
+        }
+        let joins = self.spans.len() == LOST_SPANS
+            || self
+                .spans
+                .last()
+                .is_some_and(|s| sim_time_s - s.to_s <= self.join_s);
+        match self.spans.last_mut() {
+            Some(s) if joins => {
+                s.to_s = sim_time_s;
+                s.max_lateness_us = s.max_lateness_us.max(lateness_us);
+                s.steps += 1;
+            }
+            _ => self.spans.push(LostSpan {
+                from_s: sim_time_s,
+                to_s: sim_time_s,
+                max_lateness_us: lateness_us,
+                steps: 1,
+            }),
+        }
+    }
+
+    /// Overruns over the steps counted (0 when none were).
+    pub fn overrun_fraction(&self) -> f64 {
+        if self.steps == 0 {
+            0.0
+        } else {
+            self.overruns as f64 / self.steps as f64
+        }
+    }
+
+    /// The stretch with the largest lateness that overlaps `from_s` to `to_s`, if any.
+    pub fn worst_in(&self, from_s: f64, to_s: f64) -> Option<&LostSpan> {
+        self.spans
+            .iter()
+            .filter(|s| s.to_s >= from_s && s.from_s <= to_s)
+            .max_by(|a, b| a.max_lateness_us.total_cmp(&b.max_lateness_us))
+    }
+}

@@ -21,7 +21,7 @@ use serde::Serialize;
 use super::fatigue::{FatigueOutputs, FatigueReport, FatigueUpdate, count_fatigue};
 use crate::can::transport::{Loopback, SocketCan};
 use crate::can::{Protocol, ProtocolError};
-use crate::config::{MachineConfig, SlowStepHook};
+use crate::config::{MachineConfig, RealTimeBudget, SlowStepHook};
 use crate::emulator::record::{
     CommandRecord, Event, EventKind, LogRecord, StateSample, ThermalSample, flags,
 };
@@ -31,12 +31,11 @@ use crate::log::LogError;
 use crate::log::run_log::{LoggerReport, POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Fault, Periods, Supervisor};
 use crate::rig::run::{ControllerReport, run_controller};
-use crate::rt::clock::{Clock, MonotonicClock, VirtualClock};
+use crate::rt::clock::{Clock, JumpingClock, MonotonicClock, VirtualClock};
 use crate::rt::fixed_step::{FixedStepLoop, LoopError, StepInfo, StepOutcome};
 use crate::rt::signal::StopFlag;
 use crate::rt::thread::{RealtimeRequest, apply as apply_realtime, run_in_background};
-use crate::rt::timing::Histogram;
-use crate::rt::timing::StepTiming;
+use crate::rt::timing::{Histogram, LostTime, StepTiming};
 use crate::runtime::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
 use crate::runtime::shm::{ShmError, StatePublisher};
 use crate::scenario::{Expectations, Scenario};
@@ -212,6 +211,8 @@ pub struct RunReport {
     pub realtime_warnings: Vec<String>,
     /// Loop timing.
     pub timing: TimingFigures,
+    /// Where the run lost real time, and its budget's figures.
+    pub real_time: LostTime,
     /// The log.
     pub log: LogFigures,
     /// Shared memory.
@@ -276,6 +277,7 @@ struct SolverEnd {
     loop_error: Option<LoopError>,
     interrupted_by: Option<i32>,
     realtime_warnings: Vec<String>,
+    lost_time: LostTime,
 }
 
 /// Runs `scenario` on `config`, with the controller on the CAN bus of `options` if any,
@@ -360,6 +362,12 @@ pub fn run(
     let solver_overruns = Arc::clone(&overruns);
     let rt = config.rt.clone();
     let slow_step = config.test_hooks.slow_step;
+    let clock_jump = config.test_hooks.clock_jump.map(|h| {
+        (
+            (h.at_s * 1e9).round() as u64,
+            (h.jump_ms * 1e6).round() as u64,
+        )
+    });
     let virtual_time = options.virtual_time;
     let solver = thread::Builder::new()
         .name("touchdown-solver".into())
@@ -384,19 +392,40 @@ pub fn run(
                 commands,
                 overruns: solver_overruns,
             };
-            let mut end = if virtual_time {
-                solve(
+            let spin_ns = (rt.spin_wait_us * 1e3).round() as u64;
+            let mut end = match (virtual_time, clock_jump) {
+                (true, None) => solve(
                     emulator,
                     &mut VirtualClock::new(),
                     &rt,
                     slow_step,
                     queues,
                     &stop,
-                )
-            } else {
-                let spin_ns = (rt.spin_wait_us * 1e3).round() as u64;
-                let mut clock = MonotonicClock::new(spin_ns);
-                solve(emulator, &mut clock, &rt, slow_step, queues, &stop)
+                ),
+                (true, Some((at, jump))) => solve(
+                    emulator,
+                    &mut JumpingClock::new(VirtualClock::new(), at, jump),
+                    &rt,
+                    slow_step,
+                    queues,
+                    &stop,
+                ),
+                (false, None) => solve(
+                    emulator,
+                    &mut MonotonicClock::new(spin_ns),
+                    &rt,
+                    slow_step,
+                    queues,
+                    &stop,
+                ),
+                (false, Some((at, jump))) => solve(
+                    emulator,
+                    &mut JumpingClock::new(MonotonicClock::new(spin_ns), at, jump),
+                    &rt,
+                    slow_step,
+                    queues,
+                    &stop,
+                ),
             };
             end.realtime_warnings = realtime_warnings;
             end
@@ -426,6 +455,7 @@ pub fn run(
     let mut report = assemble_report(
         scenario,
         options,
+        &config.rt.budget,
         &end,
         &logged,
         Threads {
@@ -472,6 +502,7 @@ struct Threads {
 fn assemble_report(
     scenario: &Scenario,
     options: &RunOptions,
+    budget: &RealTimeBudget,
     end: &SolverEnd,
     logged: &LoggerReport,
     threads: Threads,
@@ -483,6 +514,7 @@ fn assemble_report(
         interrupted_signal: end.interrupted_by,
         realtime_warnings: end.realtime_warnings.clone(),
         timing: end.timing,
+        real_time: end.lost_time.clone(),
         log: LogFigures {
             path: options.log_path.display().to_string(),
             messages: logged.messages,
@@ -530,6 +562,12 @@ fn assemble_report(
             &report.drop,
             report.sim_time_s,
             options.can.is_some(),
+        );
+        verdict.judge_real_time(
+            &report.drop,
+            &report.real_time,
+            budget.max_overrun_fraction,
+            report.sim_time_s,
         );
         if let Some(signal) = &report.interrupted_by {
             verdict.cannot_vouch(format!(
@@ -645,6 +683,11 @@ fn solve<C: Clock>(
     let period_ns = rt.step_period_ns();
     let mut lp = FixedStepLoop::new(period_ns, rt.overrun);
     let mut compute = Histogram::new((100 * period_ns).max(10_000_000));
+    let mut lost_time = LostTime::new(
+        (rt.budget.max_lateness_ms * 1e6).round() as u64,
+        rt.budget.startup_allowance_s,
+        rt.step_s(),
+    );
     let mut outbox = QueueOutbox {
         tx: log_tx,
         dropped: 0,
@@ -719,6 +762,7 @@ fn solve<C: Clock>(
         }
         let compute_ns = u64::try_from(work.elapsed().as_nanos()).unwrap_or(u64::MAX);
         compute.record(compute_ns);
+        lost_time.record(sample.sim_time_s, info.lateness_ns, info.overruns);
         outbox.send(LogRecord::Timing(StepTiming {
             step: sample.step,
             deadline_ns: info.deadline_ns,
@@ -794,6 +838,7 @@ fn solve<C: Clock>(
         loop_error,
         interrupted_by,
         realtime_warnings: Vec::new(),
+        lost_time,
     }
 }
 

@@ -30,8 +30,29 @@ fn run_alone(config: &MachineConfig, scenario: &Scenario, options: &RunOptions) 
     run(config, scenario, options).expect("run")
 }
 
+/// Whether the run's verdict holds a check of the controller it cannot trust: the emulator lost
+/// real time while it was measured.
+fn lost_real_time(report: &RunReport) -> bool {
+    report
+        .verdict
+        .as_ref()
+        .is_some_and(|v| v.checks.iter().any(|c| c.untrusted.is_some()))
+}
+
+/// Attempts at a run that keeps real time while the controller is measured.
+const ATTEMPTS: usize = 4;
+
+/// A run of the scenario at `path` with the reference controller misbehaving as `fault`, whose
+/// controller checks can be trusted: a shared VM stalls the emulator now and then, and a run
+/// that lost real time where the controller was measured says so (issue 21) instead of
+/// blaming the controller, so it is run again, at most [`ATTEMPTS`] times.
 fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
-    let config = MachineConfig::paper().expect("paper machine");
+    let mut config = MachineConfig::paper().expect("paper machine");
+    // What the scenarios time is a 5 ms deadline that the reference supervisor meets in well
+    // under 1 ms: lateness up to 4 ms cannot turn its result, and a shared VM's overruns alone
+    // do not either; past that the run is tried again.
+    config.rt.budget.max_lateness_ms = 4.0;
+    config.rt.budget.max_overrun_fraction = 1.0;
     let scenario = Scenario::load_or_default(Some(path)).expect("scenario");
     let options = common::loopback_run_options(
         &config,
@@ -40,7 +61,24 @@ fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
         fault,
         "tests/realtime/bus_scenarios.rs",
     );
-    let report = run_alone(&config, &scenario, &options);
+    let mut report = run_alone(&config, &scenario, &options);
+    for attempt in 2..=ATTEMPTS {
+        if !lost_real_time(&report) {
+            break;
+        }
+        eprintln!(
+            "{}: {fault:?}: lost real time ({:?}); attempt {attempt}",
+            path.display(),
+            report.verdict.as_ref().map(|v| &v.inconclusive)
+        );
+        report = run_alone(&config, &scenario, &options);
+    }
+    assert!(
+        !lost_real_time(&report),
+        "{}: {fault:?}: lost real time in {ATTEMPTS} runs: {}",
+        path.display(),
+        explain(&report)
+    );
     (scenario, report)
 }
 

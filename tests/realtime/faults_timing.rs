@@ -25,9 +25,11 @@ const SLOW_STEPS: u64 = STEPS / EVERY_STEPS;
 /// in-process reference controller or without.
 fn emulate(overrun: &str, controller: bool) -> common::EmulateRun {
     common::emulate_paper_with(
+        // The runs overrun on purpose: a budget that lets them (what the budget does is
+        // tested below).
         &format!(
-            "[rt.overrun]\n{overrun}\n\n[test_hooks.slow_step]\n\
-             every_steps = {EVERY_STEPS}\nsleep_ms = {SLEEP_MS}\n"
+            "[rt.overrun]\n{overrun}\n\n[rt.budget]\nmax_overrun_fraction = 1.0\n\n\
+             [test_hooks.slow_step]\nevery_steps = {EVERY_STEPS}\nsleep_ms = {SLEEP_MS}\n"
         ),
         &[
             "--rate-hz",
@@ -168,4 +170,100 @@ fn abort_after_n_stops_at_exactly_n_overruns() {
     assert_eq!(last["kind"], "overrun_limit", "{last}");
     assert_eq!(last["value"].as_f64(), Some(limit as f64), "{last}");
     assert_eq!(run.report["controller"]["emulator_state"], "fault");
+}
+
+/// A check of the verdict in a report, by name.
+fn verdict_check(report: &Value, name: &str) -> Value {
+    report["verdict"]["checks"]
+        .as_array()
+        .expect("checks")
+        .iter()
+        .find(|c| c["name"] == name)
+        .unwrap_or_else(|| panic!("no check {name}: {report}"))
+        .clone()
+}
+
+/// The checks of the controller that are timed in simulated time.
+const TIMED_CHECKS: [&str; 3] = ["shutdown_within_ms", "shutdown_reason", "drop_detected"];
+
+/// Issue 21, 3: the emulator's clock jumps 10 ms just before power-good falls (the `clock_jump`
+/// hook: lateness injected through the clock trait), as a stalled machine looks to the loop.
+/// The controller's timed checks were measured while the emulator lost real time, so the
+/// verdict is INCONCLUSIVE with the figures, exit 3, and never a FAIL of the controller: the
+/// shutdown's latency measured across the jump is about 10 ms against its 5 ms, which was
+/// `verdict: FAIL` on 62c8080. The model's checks are judged as ever.
+#[test]
+fn a_run_that_lost_real_time_where_the_controller_was_measured_is_inconclusive() {
+    let _one = common::serial();
+    let run = common::emulate_paper_with(
+        "[test_hooks.clock_jump]\nat_s = 0.2075\njump_ms = 10.0\n",
+        &["--controller", "reference"],
+    );
+    println!("lost real time: {}", run.report["real_time"]);
+    assert_eq!(run.code, 3, "{}", run.stderr);
+    assert!(run.stderr.contains("inconclusive"), "{}", run.stderr);
+    assert_eq!(run.report["verdict"]["status"], "INCONCLUSIVE");
+    for name in TIMED_CHECKS {
+        let c = verdict_check(&run.report, name);
+        assert!(
+            c["untrusted"]
+                .as_str()
+                .is_some_and(|u| u.contains("lost real time")),
+            "{c}"
+        );
+    }
+    for name in ["max_contact_force_n", "max_ball_temp_rise_c"] {
+        let c = verdict_check(&run.report, name);
+        assert!(c["untrusted"].is_null() && c["pass"] == true, "{c}");
+    }
+    let spans = run.report["real_time"]["spans"].as_array().expect("spans");
+    assert!(
+        spans.iter().any(|s| {
+            let from = s["from_s"].as_f64().expect("from");
+            (0.2075..0.2080).contains(&from) && s["max_lateness_us"].as_f64() >= Some(9_900.0)
+        }),
+        "{spans:?}"
+    );
+}
+
+/// Issue 21, 3: the same jump where no controller check is measured (at 0.6 s, after the
+/// shutdown) is recorded as lost real time and costs the verdict nothing: a run that kept real
+/// time around its power loss passes. A shared VM can stall there on its own, so a run that
+/// lost real time around the power loss is tried again, at most 4 times.
+#[test]
+fn lost_real_time_away_from_the_controllers_checks_still_passes() {
+    let _one = common::serial();
+    let mut run = None;
+    for _ in 0..4 {
+        // The budget of a 5 ms deadline met in under 1 ms (as in bus_scenarios), so that a
+        // shared VM's own stalls rarely reach the power loss.
+        let r = common::emulate_paper_with(
+            "[rt.budget]\nmax_lateness_ms = 4.0\nmax_overrun_fraction = 1.0\n\n\
+             [test_hooks.clock_jump]\nat_s = 0.6\njump_ms = 10.0\n",
+            &["--controller", "reference"],
+        );
+        let trusted = TIMED_CHECKS
+            .iter()
+            .all(|n| verdict_check(&r.report, n)["untrusted"].is_null());
+        run = Some(r);
+        if trusted {
+            break;
+        }
+    }
+    let run = run.expect("a run");
+    println!("lost real time: {}", run.report["real_time"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert_eq!(
+        run.report["verdict"]["status"], "PASS",
+        "{}",
+        run.report["verdict"]
+    );
+    let spans = run.report["real_time"]["spans"].as_array().expect("spans");
+    assert!(
+        spans.iter().any(|s| {
+            let from = s["from_s"].as_f64().expect("from");
+            (0.6..0.6005).contains(&from) && s["max_lateness_us"].as_f64() >= Some(9_900.0)
+        }),
+        "{spans:?}"
+    );
 }

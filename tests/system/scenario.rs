@@ -362,3 +362,44 @@ fn a_run_that_ends_before_its_power_loss_is_inconclusive_not_a_pass() {
         assert_eq!(c["exercised"], true, "{c}");
     }
 }
+
+/// Issue 21, 3, in virtual time (deterministic): a clock that jumps 10 ms at 0.3 s makes the
+/// steps from there wake late, from exactly 10 ms down to 0, and catch up. The run records one
+/// stretch of lost real time there, its 80 steps over the 2 ms bound and the 99 overruns of the
+/// catch-up (each of its steps but the last ends after the next deadline); within the budget (25 % of the steps) the verdict still passes, past a budget of
+/// 0.5 % it is INCONCLUSIVE with the figures, exit 3.
+#[test]
+fn lost_real_time_is_recorded_and_past_its_budget_the_run_is_inconclusive() {
+    let jump = "[test_hooks.clock_jump]\nat_s = 0.3\njump_ms = 10.0\n";
+    let run = common::emulate_paper_with(jump, &["--virtual-time"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let lost = &run.report["real_time"];
+    let spans = lost["spans"].as_array().expect("spans");
+    assert_eq!(spans.len(), 1, "{lost}");
+    assert!(
+        (spans[0]["from_s"].as_f64().expect("from") - 0.3001).abs() < 1e-9,
+        "{lost}"
+    );
+    assert_eq!(spans[0]["max_lateness_us"], 10_000.0, "{lost}");
+    assert_eq!(spans[0]["steps"], 80, "{lost}");
+    assert_eq!(lost["overruns"], 99, "{lost}");
+    let steps = lost["steps"].as_u64().expect("steps");
+    assert!(
+        (9000..=9001).contains(&steps),
+        "the steps after 0.1 s: {lost}"
+    );
+    assert_eq!(run.report["verdict"]["status"], "PASS");
+
+    let strict = format!("[rt.budget]\nmax_overrun_fraction = 0.005\n\n{jump}");
+    let run = common::emulate_paper_with(&strict, &["--virtual-time"]);
+    assert_eq!(run.code, 3, "{}", run.stderr);
+    let v = &run.report["verdict"];
+    assert_eq!(v["status"], "INCONCLUSIVE", "{v}");
+    let why = v["inconclusive"][0].as_str().expect("a reason");
+    assert!(
+        why.contains(&format!("lost real time: 99 of {steps} steps"))
+            && why.contains("the budget is 0.5 %"),
+        "{why}"
+    );
+    assert!(run.stderr.contains("lost real time"), "{}", run.stderr);
+}
