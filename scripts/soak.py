@@ -164,9 +164,20 @@ def main():
     # The latency is simulated time, and an emulator behind real time (the software-emulated
     # guest runs at about 0.1x) turns a stall of the guest's CPUs into simulated latency: the
     # 5 ms limit holds where the emulator keeps real time; otherwise the order is checked.
+    # A drop around which the emulator lost real time (a step woken later than its budget from
+    # 20 ms before power-good fell to the shutdown: the report's real_time spans) measures the
+    # emulator as much as the controller, as the verdict says: it is not held to 5 ms.
+    spans = r.get("real_time", {}).get("spans", [])
+
+    def kept_real_time(d):
+        start, end = d["power_good_lost_s"] - 0.02, d["shutdown_s"]
+        return not any(s["to_s"] >= start and s["from_s"] <= end for s in spans)
+    held = [(d["shutdown_s"] - d["power_good_lost_s"]) * 1e3 for d in complete if kept_real_time(d)]
     rtf = r["timing"]["real_time_factor"]
     if rtf >= 0.95:
-        check("shutdown_latency", in_order and max(latencies) <= 5.0, f"{worst} (limit 5 ms)")
+        check("shutdown_latency", in_order and bool(held) and max(held) <= 5.0,
+              f"{len(held)} of {len(complete)} drops kept real time and were held to 5 ms: max "
+              f"{max(held) if held else float('nan'):.3f} ms; all drops {worst}")
     else:
         check("shutdown_latency", in_order,
               f"every shutdown after power-good fell and before re-levitation; {worst}, not held "

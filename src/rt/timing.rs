@@ -150,9 +150,10 @@ pub struct StepTiming {
     pub overruns: u64,
 }
 
-/// Most stretches of lost real time a run keeps apart (the default run had 7 on this project's
-/// shared 2-core VM); later ones join the last.
-const LOST_SPANS: usize = 256;
+/// Most stretches of lost real time a run keeps apart: the default run had 7 to 30 a second on
+/// this project's shared 2-core VM, so a soak of a few hundred cycles keeps them all; later ones
+/// join the last.
+const LOST_SPANS: usize = 4096;
 
 /// A stretch of steps woken later than the lateness bound, in simulated time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -175,7 +176,7 @@ pub struct LostTime {
     pub max_lateness_us: f64,
     /// Simulated time at the start that is not counted.
     pub startup_allowance_s: f64,
-    /// The stretches, in order (at most 256: a later one joins the last).
+    /// The stretches, in order (at most 4,096: a later one joins the last).
     pub spans: Vec<LostSpan>,
     /// Steps counted (after the allowance).
     pub steps: u64,
