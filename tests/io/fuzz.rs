@@ -217,12 +217,60 @@ fn fuzz_config_loader() {
     fuzz(
         "config/extra-sections",
         (
-            "(rt|test_hooks|test_hooks\\.non_finite|test_hooks\\.slow_step|test_hooks\\.penetration_push|amb|sfd)",
+            "(rt|rt\\.budget|test_hooks|test_hooks\\.non_finite|test_hooks\\.slow_step|test_hooks\\.clock_jump|test_hooks\\.penetration_push|amb|sfd)",
             "[a-z_]{1,24}",
             extreme_number(),
         ),
         |(section, key, value)| {
             check_config(&format!("{PAPER_TOML}\n[{section}]\n{key} = {value}\n"))
+        },
+    );
+}
+
+/// Issue 22: the DBC loader and the scenario loader on random text and on mutated copies of
+/// the embedded DBC and the built-in scenario: each loads or fails with a message, never a
+/// panic. A DBC the loader accepts decodes its own frames.
+#[test]
+fn fuzz_dbc_and_scenario_loaders() {
+    let check_dbc = |text: &str| -> Result<(), TestCaseError> {
+        match Protocol::from_dbc(text) {
+            Ok(p) => {
+                for m in p.messages() {
+                    let f = Frame::standard(m.id, &[0u8; 8][..usize::from(m.dlc)]);
+                    let _ = p.decode(&f);
+                }
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+        Ok(())
+    };
+    fuzz("dbc/random-text", ".{0,400}", |text| check_dbc(&text));
+    fuzz(
+        "dbc/mutated",
+        proptest::collection::vec(edit(), 1..6),
+        |edits| {
+            let mut bytes = touchdown::can::EMBEDDED_DBC.as_bytes().to_vec();
+            apply(&mut bytes, &edits);
+            check_dbc(&String::from_utf8_lossy(&bytes))
+        },
+    );
+    let check_scenario = |text: &str| -> Result<(), TestCaseError> {
+        if let Err(e) = Scenario::from_toml_str(text, Source::BuiltIn) {
+            let message = e.to_string();
+            prop_assert!(message.starts_with("<built-in"), "{message}");
+        }
+        Ok(())
+    };
+    fuzz("scenario/random-text", ".{0,300}", |text| {
+        check_scenario(&text)
+    });
+    fuzz(
+        "scenario/mutated",
+        proptest::collection::vec(edit(), 1..6),
+        |edits| {
+            let mut bytes = touchdown::scenario::POWER_LOSS_TOML.as_bytes().to_vec();
+            apply(&mut bytes, &edits);
+            check_scenario(&String::from_utf8_lossy(&bytes))
         },
     );
 }

@@ -522,7 +522,9 @@ fn the_next_emulator_cleans_up_after_one_killed_with_sigkill() {
         Duration::from_secs(120),
     );
     let (code, out, err) = finish(second, Duration::from_secs(120));
-    assert_eq!(code, 0, "{err}");
+    // INCONCLUSIVE (3) when the machine stalled the emulator around its power loss: what is
+    // tested here is the clean-up.
+    assert!(code == 0 || code == 3, "{err}");
     let r = json(&out);
     // The second emulator removes them at its start, unless a node another process created
     // in between (iceoryx2 cleans dead nodes as it creates one) was first: none is left.

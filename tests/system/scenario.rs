@@ -266,18 +266,29 @@ fn emulate_exits_nonzero_when_a_scenario_fails() {
     let dir = tempfile::tempdir().expect("temp dir");
     let junit = dir.path().join("v.xml");
     let log = dir.path().join("run.mcap");
-    let out = common::run(&[
-        "emulate",
-        "--fault",
-        "no-shutdown",
-        "--no-publish",
-        "--scenario",
-        failing.path_str(),
-        "--junit",
-        junit.to_str().expect("utf-8"),
-        "--out",
-        log.to_str().expect("utf-8"),
-    ]);
+    let no_shutdown = || {
+        common::run(&[
+            "emulate",
+            "--fault",
+            "no-shutdown",
+            "--no-publish",
+            "--scenario",
+            failing.path_str(),
+            "--junit",
+            junit.to_str().expect("utf-8"),
+            "--out",
+            log.to_str().expect("utf-8"),
+        ])
+    };
+    // A run that lost real time at the power loss is INCONCLUSIVE (exit 3), not a FAIL of the
+    // controller (the tests run in parallel on 2 cores): such a run is tried again.
+    let mut out = no_shutdown();
+    for _ in 0..4 {
+        if out.code != 3 {
+            break;
+        }
+        out = no_shutdown();
+    }
     assert_eq!(out.code, 1, "{}{}", out.stdout, out.stderr);
     assert!(
         out.stderr.contains("shutdown_within_ms") && out.stderr.contains("no shutdown request"),
