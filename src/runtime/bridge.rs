@@ -505,6 +505,10 @@ impl<'a> Bridge<'a> {
     }
 }
 
+/// Most frames the bridge still takes from its socket when it ends: more than the 8 MiB
+/// receive buffer holds.
+const FINAL_DRAIN_MAX_FRAMES: usize = 1 << 16;
+
 /// Runs the bridge on `transport` until the solver closes its feedback queue.
 pub async fn run_bridge<T: Transport>(
     transport: &T,
@@ -556,6 +560,15 @@ pub async fn run_bridge<T: Transport>(
                     }
                     carried |= b.report.frames.tx_frames > sent;
                     if !running {
+                        // The frames already in the socket came before the end: count them (a
+                        // bounded number, so that a peer flooding the bus cannot keep the
+                        // bridge from ending).
+                        for _ in 0..FINAL_DRAIN_MAX_FRAMES {
+                            match link.try_recv() {
+                                Ok(Some(f)) => b.on_rx(&f),
+                                Ok(None) | Err(_) => break,
+                            }
+                        }
                         break None;
                     }
                 }

@@ -114,6 +114,16 @@ fn failed_outcomes(report: &Value) -> Vec<String> {
         .collect()
 }
 
+/// The exit code `emulate` gives its verdict: 0 PASS, 1 FAIL, 3 INCONCLUSIVE.
+fn verdict_exit_code(report: &Value) -> i32 {
+    match report["verdict"]["status"].as_str() {
+        Some("PASS") => 0,
+        Some("FAIL") => 1,
+        Some("INCONCLUSIVE") => 3,
+        other => panic!("no verdict status ({other:?}): {report}"),
+    }
+}
+
 fn u(v: &Value) -> u64 {
     v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"))
 }
@@ -155,16 +165,23 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
             t.elapsed().as_secs_f64(),
             report["timing"]["real_time_factor"]
         );
+        // The guest runs at 0.1-0.2x real time: every step overruns, so the timed checks are
+        // untrusted (their results stand as measured) and the verdict is INCONCLUSIVE, exit 3,
+        // unless an untimed check fails (exit 1).
+        assert_eq!(
+            code,
+            Some(verdict_exit_code(&report)),
+            "{file} {fault}: {stderr}"
+        );
         if expected.is_empty() {
             assert_eq!(
                 failed_outcomes(&report),
                 *expected,
                 "{file} {fault}: {stderr}"
             );
-            assert_eq!(code, Some(if failed.is_empty() { 0 } else { 1 }));
         } else {
             assert_eq!(failed, *expected, "{file} {fault}: {stderr}");
-            assert_eq!(code, Some(1));
+            assert_ne!(code, Some(0), "{file} {fault}: {stderr}");
         }
         // Both ends count the same frames: vcan lost none.
         let can = &report["can"]["frames"];
@@ -191,7 +208,18 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
         &dir.path().join("mute.mcap"),
     );
     stop(ctrl);
-    let failed = failed_checks(&report);
+    // The timed checks are untrusted in the guest (it runs behind real time); the heartbeat's
+    // are judged.
+    let failed: Vec<String> = failed_checks(&report)
+        .into_iter()
+        .filter(|name| {
+            report["verdict"]["checks"]
+                .as_array()
+                .expect("checks")
+                .iter()
+                .any(|c| c["name"] == name.as_str() && c["untrusted"].is_null())
+        })
+        .collect();
     assert!(
         failed.contains(&"max_heartbeat_gap_ms".to_string())
             && failed
