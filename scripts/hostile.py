@@ -26,16 +26,7 @@ import time
 
 from mcap.reader import make_reader
 
-
-def has_thread(pid, name):
-    try:
-        for t in os.listdir(f"/proc/{pid}/task"):
-            with open(f"/proc/{pid}/task/{t}/comm") as f:
-                if f.read().strip() == name:
-                    return True
-    except OSError:
-        pass
-    return False
+from soak import has_thread
 
 
 def run(a, name, frames):
