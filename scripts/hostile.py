@@ -29,15 +29,17 @@ from mcap.reader import make_reader
 from soak import has_thread
 
 
-def run(a, name, frames):
-    """One run: controller, emulator, and (frames > 0) the traffic; the three reports."""
+def run(a, name, frames, duration_s):
+    """One run of `duration_s` simulated: controller, emulator, and (frames > 0) the traffic;
+    the three reports."""
     log = os.path.join(a.out, f"{name}.mcap")
     ctrl = subprocess.Popen([a.touchdown, "rig-controller", "--can", a.can, "--json",
                              "--feedback-timeout-ms", "500"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     emu = subprocess.Popen([a.touchdown, "emulate", "--can", a.can, "--no-publish",
-                            "--no-realtime", "--json", "--duration-s", str(a.duration_s),
+                            "--no-realtime", "--json", "--duration-s", str(duration_s),
                             "--out", log], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    launched = time.monotonic()
     while not has_thread(emu.pid, "touchdown-can"):
         if emu.poll() is not None:
             break
@@ -53,6 +55,7 @@ def run(a, name, frames):
         sent = json.loads(t.stdout) if t.returncode == 0 else {"error": t.stderr.decode()[-400:]}
         sent["still_running"] = emu.poll() is None
     emu_out, emu_err = emu.communicate()
+    wall_s = time.monotonic() - launched
     ctrl.send_signal(signal.SIGTERM)
     ctrl_out, ctrl_err = ctrl.communicate(timeout=60)
     return {
@@ -60,7 +63,7 @@ def run(a, name, frames):
         "emulator": json.loads(emu_out) if emu_out.strip() else None,
         "controller": json.loads(ctrl_out) if ctrl_out.strip() else None,
         "stderr": (emu_err + ctrl_err).decode(errors="replace")[-600:],
-        "sent": sent, "traffic_s": traffic_s, "log": log,
+        "sent": sent, "traffic_s": traffic_s, "log": log, "wall_s": wall_s,
     }
 
 
@@ -76,13 +79,23 @@ def main():
     ap.add_argument("--frames", type=int, default=1_000_000)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--burst", type=int, default=32)
-    ap.add_argument("--duration-s", type=float, default=10.0)
+    ap.add_argument("--duration-s", type=float, default=10.0,
+                    help="the clean run's simulated time; the noisy run's is sized to outlast "
+                         "the traffic")
+    ap.add_argument("--slowest-frames-per-s", type=float, default=2500.0,
+                    help="the lowest sending rate to size the noisy run for (the software guest "
+                         "sends about 5,500 a second)")
     ap.add_argument("--out", default="target/hostile")
     ap.add_argument("--touchdown", default="target/release/touchdown")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    clean = run(a, "clean", 0)
-    noisy = run(a, "noisy", a.frames)
+    clean = run(a, "clean", 0, a.duration_s)
+    # The emulator runs in virtual time as fast as it can (about 0.2x real time in the software
+    # guest): the noisy run simulates long enough, at the clean run's pace, to still be running
+    # when the last frame is sent at the slowest rate expected.
+    pace = (clean["emulator"] or {}).get("sim_time_s", a.duration_s) / max(clean["wall_s"], 1e-3)
+    noisy_s = max(a.duration_s, round(pace * a.frames / a.slowest_frames_per_s + 2.0, 1))
+    noisy = run(a, "noisy", a.frames, noisy_s)
     checks = []
 
     def check(name, ok, detail):
@@ -127,7 +140,8 @@ def main():
     cn = [d["cause"] for d in noisy["controller"]["drops"]]
     check("drops_unchanged", dc == dn and cc == cn,
           f"emulator drops {dc} and {dn}, controller's {cc} and {cn}")
-    figures = {"frames": a.frames, "seed": a.seed, "traffic_s": round(noisy["traffic_s"], 1),
+    figures = {"frames": a.frames, "seed": a.seed, "noisy_sim_s": noisy_s,
+               "traffic_s": round(noisy["traffic_s"], 1),
                "frames_per_s": round(a.frames / noisy["traffic_s"]) if noisy["traffic_s"] else None,
                "sent_by_kind": {k: v for k, v in sent.items() if k != "still_running"},
                "emulator_rx_frames": noisy["emulator"]["can"]["frames"]["rx_frames"],

@@ -24,6 +24,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import xml.sax.saxutils as sax
 
@@ -70,6 +71,16 @@ def has_thread(pid, name):
     return False
 
 
+# The in-process reference controller's feedback watchdog (`rig::controller::Periods`).
+FEEDBACK_TIMEOUT_S = 0.02
+
+
+def read_back(f):
+    """All that a process wrote to the temporary file `f`."""
+    f.seek(0)
+    return f.read()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--can", default="vcan0",
@@ -86,14 +97,20 @@ def main():
     emu_cmd = [a.touchdown, "emulate", "--scenario", "configs/scenarios/soak-cycle.toml",
                "--cycles", str(a.cycles), "--no-publish", "--json", "--out", log]
     ctrl = None
+    # Standard error goes to files: whatever a process writes there over a long soak must not
+    # fill a pipe that nothing reads until the end.
+    ctrl_stderr = tempfile.TemporaryFile()
     if not in_process:
         ctrl = subprocess.Popen(
             [a.touchdown, "rig-controller", "--can", a.can, "--json",
              # The software-emulated guest stalls for tens of milliseconds at times.
              "--feedback-timeout-ms", "500"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+            stdout=subprocess.PIPE, stderr=ctrl_stderr)
         emu_cmd += ["--can", a.can, "--no-realtime"]
-    emu = subprocess.Popen(emu_cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # The emulator's report goes to a file, not a pipe: a long soak's JSON report outgrows the
+    # pipe's buffer, and the emulator would block writing it while this loop waits for its exit.
+    emu_stdout, emu_stderr = tempfile.TemporaryFile(), tempfile.TemporaryFile()
+    emu = subprocess.Popen(emu_cmd, stdout=emu_stdout, stderr=emu_stderr)
 
     # Resident memory of both, the emulator's open files and its log's size while the loop runs
     # (from the bridge thread's start).
@@ -104,7 +121,7 @@ def main():
                             memory_kib(ctrl.pid) if ctrl else None,
                             open_fds(emu.pid), file_bytes(log)))
         time.sleep(0.25)
-    emu_out, emu_err = emu.communicate()
+    emu_out, emu_err = read_back(emu_stdout), read_back(emu_stderr)
     with open(os.path.join(a.out, "rss.csv"), "w") as f:
         f.write("wall_s,emulator_rss_kib,emulator_anon_kib,emulator_file_kib,"
                 "controller_rss_kib,controller_anon_kib,controller_file_kib\n")
@@ -123,10 +140,17 @@ def main():
     ctrl_out = b"null"
     if ctrl:
         ctrl.send_signal(signal.SIGTERM)
-        ctrl_out, ctrl_err = ctrl.communicate(timeout=60)
+        ctrl_out, _ = ctrl.communicate(timeout=60)
+        ctrl_err = read_back(ctrl_stderr)
         check("controller_exit", ctrl.returncode == 0,
               f"exit {ctrl.returncode}; {ctrl_err.decode(errors='replace')[-400:]}")
     wall_s = time.monotonic() - started
+    # The reports stay beside the log, for a look at what a failed check saw.
+    with open(os.path.join(a.out, "emulator.json"), "wb") as f:
+        f.write(emu_out)
+    if ctrl:
+        with open(os.path.join(a.out, "controller.json"), "wb") as f:
+            f.write(ctrl_out)
     try:
         r = json.loads(emu_out)
         c = r["controller"] if in_process else json.loads(ctrl_out)
@@ -151,6 +175,20 @@ def main():
     # as a last drop before it is stopped. Only that one, and only last.
     if cdrops and cdrops[-1]["cause"] == "feedback_lost":
         cdrops = cdrops[:-1]
+    # Where the emulator lost real time (the report's real_time spans, in simulated time, which
+    # runs with the controller's clock in real time), a stall of its own longer than the
+    # controller's feedback timeout trips the controller's watchdog, rightly: that drop is the
+    # emulator's, as the verdict says of its timed checks, and is counted apart.
+    spans = r.get("real_time", {}).get("spans", [])
+
+    def lost_real_time_at(t, before_s=0.0, after_s=0.0):
+        return any(s["from_s"] - before_s <= t <= s["to_s"] + after_s for s in spans)
+    # (On vcan the controller runs on its own clock, which the guest's simulated time does not
+    # follow: there nothing is counted apart.)
+    stalled = [d for d in cdrops if in_process and d["cause"] == "feedback_lost"
+               and d.get("detected_s") is not None
+               and lost_real_time_at(d["detected_s"], after_s=FEEDBACK_TIMEOUT_S)]
+    cdrops = [d for d in cdrops if d not in stalled]
     check("cycles", len(drops) == a.cycles and r["sim_time_s"] >= a.cycles * 1.0 - 1e-6,
           f"{len(drops)} drops in {r['sim_time_s']:.3f} s simulated")
     complete = [d for d in drops if d["touchdown_s"] is not None and d["shutdown_s"] is not None
@@ -158,8 +196,9 @@ def main():
     check("every_drop_complete", len(complete) == len(drops),
           f"{len(complete)} of {len(drops)} drops touched down, were shut down and re-levitated")
     latencies = [(d["shutdown_s"] - d["power_good_lost_s"]) * 1e3 for d in complete]
+    # The in-process controller may shut down in the very step power-good falls.
     in_order = bool(complete) and all(
-        d["power_good_lost_s"] < d["shutdown_s"] < d["relevitated_s"] for d in complete)
+        d["power_good_lost_s"] <= d["shutdown_s"] < d["relevitated_s"] for d in complete)
     worst = f"max {max(latencies) if latencies else float('nan'):.3f} ms"
     # The latency is simulated time, and an emulator behind real time (the software-emulated
     # guest runs at about 0.1x) turns a stall of the guest's CPUs into simulated latency: the
@@ -167,8 +206,6 @@ def main():
     # A drop around which the emulator lost real time (a step woken later than its budget from
     # 20 ms before power-good fell to the shutdown: the report's real_time spans) measures the
     # emulator as much as the controller, as the verdict says: it is not held to 5 ms.
-    spans = r.get("real_time", {}).get("spans", [])
-
     def kept_real_time(d):
         start, end = d["power_good_lost_s"] - 0.02, d["shutdown_s"]
         return not any(s["to_s"] >= start and s["from_s"] <= end for s in spans)
@@ -184,9 +221,10 @@ def main():
               f"to 5 ms: the emulator ran at {rtf:.3f}x real time")
     matched = len(cdrops) == len(drops) and all(
         cd["cause"] == "power_loss" and cd["shutdown_s"] is not None for cd in cdrops)
+    causes = {c: [d["cause"] for d in cdrops].count(c) for c in {d["cause"] for d in cdrops}}
     check("drops_matched", matched,
-          f"controller counted {len(cdrops)} drops ({[d['cause'] for d in cdrops]}), "
-          f"emulator {len(drops)}")
+          f"controller counted {len(cdrops)} drops by cause {causes}, emulator {len(drops)}; "
+          f"{len(stalled)} more when the emulator's own stall tripped the controller's watchdog")
 
     bf = r["can"]["frames"]
     cf = c["frames"]
@@ -215,6 +253,7 @@ def main():
         check("mcap_valid", False, f"{log}: {e}")
 
     figures = {"cycles": a.cycles, "wall_s": round(wall_s, 1),
+               "controller_drops_from_emulator_stalls": len(stalled),
                "frames_emulator_to_controller": bf["tx_frames"],
                "frames_controller_to_emulator": bf["rx_frames"],
                "drops_detected": len(cdrops), "drops_emulated": len(drops),

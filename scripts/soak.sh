@@ -6,7 +6,8 @@
 # this machine, in real time, with the reference controller on its in-process bus (the long
 # soak: `scripts/soak.sh --in-process 1000`, about 17 minutes). Results in target/soak/ (or
 # target/soak-in-process/): the MCAP log, soak-junit.xml, rss.csv and files.csv (open files and
-# log size through the run). TOUCHDOWN_BIN=PATH soaks that binary instead of building one.
+# log size through the run), emulator.json and controller.json (the reports).
+# TOUCHDOWN_BIN=PATH soaks that binary instead of building one.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 in_process=0

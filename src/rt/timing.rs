@@ -151,9 +151,10 @@ pub struct StepTiming {
 }
 
 /// Most stretches of lost real time a run keeps apart: the default run had 7 to 30 a second on
-/// this project's shared 2-core VM, so a soak of a few hundred cycles keeps them all; later ones
-/// join the last.
-const LOST_SPANS: usize = 4096;
+/// this project's shared 2-core VM (a 1,000 s soak about 9 a second), so a run of 1,000 s at up
+/// to 65 a second keeps them all, in 2 MiB; later ones join the last, which counts everything
+/// after as lost.
+const LOST_SPANS: usize = 65_536;
 
 /// A stretch of steps woken later than the lateness bound, in simulated time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -176,7 +177,7 @@ pub struct LostTime {
     pub max_lateness_us: f64,
     /// Simulated time at the start that is not counted.
     pub startup_allowance_s: f64,
-    /// The stretches, in order (at most 4,096: a later one joins the last).
+    /// The stretches, in order (at most 65,536: a later one joins the last).
     pub spans: Vec<LostSpan>,
     /// Steps counted (after the allowance).
     pub steps: u64,
