@@ -101,6 +101,20 @@ impl ThermalConfig {
     }
 }
 
+/// The axial load F_a of the load torque T_dl = f₁ F_β d_m (eq. 28-29).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DragAxialLoad {
+    /// The load applied to the bearing from outside (`applied_axial_load_n`), as in Palmgren's
+    /// and Harris's load torque, where F_a and F_r are the bearing's external loads (Harris &
+    /// Kotzalas, *Essential Concepts of Bearing Technology*, §11.2: M_l = f₁ F_β d_m).
+    #[default]
+    Applied,
+    /// The axial component Σ Q_i sin α_i of the balls' inner-contact loads, centrifugal
+    /// wedging included: the load the contacts carry, not one applied to the bearing.
+    BallSet,
+}
+
 /// The auxiliary bearings and the rotor–inner-race contact.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -127,6 +141,13 @@ pub struct AuxiliaryBearingConfig {
     pub lubricant_viscosity_cst: f64,
     /// Palmgren's lubrication factor f₀ (Table 3).
     pub drag_factor_f0: f64,
+    /// Which axial load F_a the load torque of eq. 28-29 takes.
+    #[serde(default)]
+    pub drag_axial_load: DragAxialLoad,
+    /// The axial load applied to each bearing from outside (a thrust or a preload), for
+    /// `drag_axial_load = "applied"`.
+    #[serde(default)]
+    pub applied_axial_load_n: f64,
     /// Basic static load rating C_s (eq. 29).
     pub static_load_rating_n: f64,
     /// Inner-race segments for the fatigue count (eq. 56).
@@ -274,6 +295,10 @@ impl AuxiliaryBearingConfig {
         positive(
             &format!("{key}.support_stiffness_n_m"),
             self.support_stiffness_n_m,
+        )?;
+        non_negative(
+            &format!("{key}.applied_axial_load_n"),
+            self.applied_axial_load_n,
         )?;
         non_negative(&format!("{key}.static_friction"), self.static_friction)?;
         non_negative(&format!("{key}.dynamic_friction"), self.dynamic_friction)?;

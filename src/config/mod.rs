@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 pub use amb::{AmbConfig, AmbParams};
-pub use bearing::{AuxiliaryBearingConfig, BallBearingConfig, ThermalConfig};
+pub use bearing::{AuxiliaryBearingConfig, BallBearingConfig, DragAxialLoad, ThermalConfig};
 pub use drop::{BallDynamics, DropConfig, SupportKind};
 pub use rotor::{
     DiskConfig, MaterialConfig, RotorConfig, SectionConfig, SupportConfig, UnbalanceConfig,

@@ -14,7 +14,7 @@
 
 use std::f64::consts::PI;
 
-use crate::config::AuxiliaryBearingConfig;
+use crate::config::{AuxiliaryBearingConfig, DragAxialLoad};
 use crate::model::contact::{HertzEllipse, ball_race_curvature, hertz_force_n};
 
 /// Radial thermal growths of the races and balls (eq. 49-51); zero when cold.
@@ -145,6 +145,10 @@ pub struct DragTorque {
     pub static_load_rating_n: f64,
     /// Contact angle α₀ for F_β.
     pub contact_angle_rad: f64,
+    /// Which axial load F_a takes.
+    pub axial_load: DragAxialLoad,
+    /// The externally applied axial load, for [`DragAxialLoad::Applied`].
+    pub applied_axial_load_n: f64,
 }
 
 /// Below this inner-race speed the drag torques fade linearly to zero, so the torque is
@@ -166,11 +170,23 @@ impl DragTorque {
         t_n_mm / 1000.0
     }
 
+    /// The axial load F_a of eq. 28-29: the applied load, or the ball set's
+    /// `ball_set_axial_n` = Σ Q_i sin α_i, as `axial_load` says.
+    pub fn axial_load_n(&self, ball_set_axial_n: f64) -> f64 {
+        match self.axial_load {
+            DragAxialLoad::Applied => self.applied_axial_load_n,
+            DragAxialLoad::BallSet => ball_set_axial_n,
+        }
+    }
+
     /// Load torque T_dl = f₁ F_β d_m (eq. 28-29), f₁ = z (F_s/C_s)^y,
     /// F_β = max(0.9 F_a cot α − 0.1 F_r, F_r), F_s = max(F_r, 0.5 F_r + 0.33 F_a) (ISO 76 for
-    /// α = 30°).
-    pub fn load_n_m(&self, radial_load_n: f64, axial_load_n: f64) -> f64 {
-        let (fr, fa) = (radial_load_n.abs(), axial_load_n.abs());
+    /// α = 30°), with F_a from [`Self::axial_load_n`].
+    pub fn load_n_m(&self, radial_load_n: f64, ball_set_axial_n: f64) -> f64 {
+        let (fr, fa) = (
+            radial_load_n.abs(),
+            self.axial_load_n(ball_set_axial_n).abs(),
+        );
         let f_beta = (0.9 * fa / self.contact_angle_rad.tan().max(1e-9) - 0.1 * fr).max(fr);
         let f_s = fr.max(0.5 * fr + 0.33 * fa);
         let f1 = self.z_factor * (f_s / self.static_load_rating_n).powf(self.y_exponent);
@@ -178,9 +194,9 @@ impl DragTorque {
     }
 
     /// Total drag torque opposing the inner race's spin (signed against ω).
-    pub fn total_n_m(&self, speed_rad_s: f64, radial_load_n: f64, axial_load_n: f64) -> f64 {
+    pub fn total_n_m(&self, speed_rad_s: f64, radial_load_n: f64, ball_set_axial_n: f64) -> f64 {
         let fade = (speed_rad_s / DRAG_FADE_RAD_S).clamp(-1.0, 1.0);
-        -fade * (self.viscous_n_m(speed_rad_s) + self.load_n_m(radial_load_n, axial_load_n))
+        -fade * (self.viscous_n_m(speed_rad_s) + self.load_n_m(radial_load_n, ball_set_axial_n))
     }
 }
 
@@ -247,6 +263,8 @@ impl BallBearing {
                 y_exponent,
                 static_load_rating_n: config.static_load_rating_n,
                 contact_angle_rad: alpha,
+                axial_load: config.drag_axial_load,
+                applied_axial_load_n: config.applied_axial_load_n,
             },
             inner_ellipse,
         }

@@ -116,6 +116,47 @@ fn drag_torque_opposes_spin() {
     assert_eq!(b.drag.total_n_m(0.0, 1000.0, 0.0), 0.0);
 }
 
+/// Palmgren's load torque (eq. 28-29; Harris & Kotzalas, Essential Concepts, §11.2): with the
+/// applied axial load (the default, 0 N on a horizontal rotor) F_β = F_s = F_r, so
+/// T_dl = z (F_r/C_s)^y F_r d_m whatever the balls' internal axial load; a thrust F_a large
+/// enough that 0.9 F_a cot α − 0.1 F_r > F_r takes over F_β. The ball-set option reads F_a from
+/// the balls' Σ Q sin α instead.
+#[test]
+fn load_torque_takes_the_applied_axial_load() {
+    use touchdown::config::DragAxialLoad;
+    let mut b = bearing();
+    let d = b.drag;
+    assert_eq!(d.axial_load, DragAxialLoad::Applied);
+    assert_eq!(d.applied_axial_load_n, 0.0);
+    let (z, y) = (0.001, 0.33); // Table 2, angular contact
+    let (cs, dm) = (d.static_load_rating_n, d.pitch_diameter_m);
+    for fr in [100.0, 3_000.0, 30_000.0] {
+        let expected = z * (fr / cs).powf(y) * fr * dm;
+        for internal in [0.0, 7_000.0] {
+            let t = d.load_n_m(fr, internal);
+            assert!(
+                (t / expected - 1.0).abs() < 1e-12,
+                "F_r {fr}: {t} against {expected}"
+            );
+        }
+    }
+    // A 5 kN thrust at α = 30°: F_β = 0.9·5000·√3 − 0.1·1000 = 7694 N, F_s = 0.5·1000 + 0.33·5000.
+    b.drag.applied_axial_load_n = 5_000.0;
+    let f_beta = 0.9 * 5_000.0 * 3f64.sqrt() - 100.0;
+    let expected = z * (2_150.0 / cs).powf(y) * f_beta * dm;
+    let t = b.drag.load_n_m(1_000.0, 0.0);
+    assert!(
+        (t / expected - 1.0).abs() < 1e-9,
+        "thrust: {t} against {expected}"
+    );
+    b.drag.axial_load = DragAxialLoad::BallSet;
+    let t = b.drag.load_n_m(1_000.0, 5_000.0);
+    assert!(
+        (t / expected - 1.0).abs() < 1e-9,
+        "ball set: {t} against {expected}"
+    );
+}
+
 /// The quasi-static ball-set table: matches direct quasi-static solves between its points
 /// (cage-averaged), is monotonic, and follows Hertz's δ^1.5 (a zero-clearance ball set's load
 /// grows as δ^1.5: Harris & Kotzalas §7) to within 2% in its log slope.
