@@ -219,3 +219,133 @@ impl Chart {
         Ok(())
     }
 }
+
+/// A heat map: one value per cell of a grid of two parameters, coloured from the smallest value
+/// (dark blue) to the largest (yellow), each cell labelled with its value; cells without a value
+/// are left grey.
+#[derive(Debug, Clone)]
+pub struct HeatMap {
+    /// Title above the map.
+    pub title: String,
+    /// Label of the x axis (the columns' parameter).
+    pub x_label: String,
+    /// Label of the y axis (the rows' parameter).
+    pub y_label: String,
+    /// The columns' values, as tick labels.
+    pub columns: Vec<String>,
+    /// The rows' values, as tick labels, bottom first.
+    pub rows: Vec<String>,
+    /// `values[row][column]`; NaN for no value.
+    pub values: Vec<Vec<f64>>,
+    /// Decimals of the cell labels.
+    pub decimals: usize,
+}
+
+/// A blue–green–yellow ramp (after matplotlib's viridis), `t` in [0, 1].
+fn ramp(t: f64) -> RGBColor {
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [68.0, 1.0, 84.0]),
+        (0.25, [59.0, 82.0, 139.0]),
+        (0.5, [33.0, 145.0, 140.0]),
+        (0.75, [94.0, 201.0, 98.0]),
+        (1.0, [253.0, 231.0, 37.0]),
+    ];
+    let t = t.clamp(0.0, 1.0);
+    let k = STOPS
+        .iter()
+        .rposition(|s| s.0 <= t)
+        .unwrap_or(0)
+        .min(STOPS.len() - 2);
+    let (t0, a) = STOPS[k];
+    let (t1, b) = STOPS[k + 1];
+    let f = (t - t0) / (t1 - t0);
+    let mix = |i: usize| (a[i] + f * (b[i] - a[i])).round() as u8;
+    RGBColor(mix(0), mix(1), mix(2))
+}
+
+impl HeatMap {
+    /// Draws the map to a PNG of `width` × `height` pixels.
+    pub fn draw_png(&self, path: &Path, width: u32, height: u32) -> Result<(), PlotError> {
+        ensure_font()?;
+        let (lo, hi) = self
+            .values
+            .iter()
+            .flatten()
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        if lo > hi || self.columns.is_empty() || self.rows.is_empty() {
+            return Err(PlotError::Empty(path.to_path_buf()));
+        }
+        let draw_err = |e: &dyn std::fmt::Display| PlotError::Draw {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        };
+        let (nx, ny) = (self.columns.len(), self.rows.len());
+        let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(&self.title, (FAMILY, 20))
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(90)
+            .build_cartesian_2d(0.0..nx as f64, 0.0..ny as f64)
+            .map_err(|e| draw_err(&e))?;
+        let label_of = |labels: &[String], v: f64| {
+            let k = v - 0.5;
+            if (k - k.round()).abs() < 1e-6 && k >= 0.0 {
+                labels.get(k.round() as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(2 * nx + 1)
+            .y_labels(2 * ny + 1)
+            .x_label_formatter(&|v| label_of(&self.columns, *v))
+            .y_label_formatter(&|v| label_of(&self.rows, *v))
+            .x_desc(self.x_label.as_str())
+            .y_desc(self.y_label.as_str())
+            .label_style((FAMILY, 14))
+            .axis_desc_style((FAMILY, 16))
+            .draw()
+            .map_err(|e| draw_err(&e))?;
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        for (r, row) in self.values.iter().enumerate() {
+            for (c, &v) in row.iter().enumerate() {
+                let (x, y) = (c as f64, r as f64);
+                let (fill, text) = if v.is_finite() {
+                    let t = (v - lo) / span;
+                    (ramp(t), if t > 0.6 { BLACK } else { WHITE })
+                } else {
+                    (RGBColor(200, 200, 200), BLACK)
+                };
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x, y), (x + 1.0, y + 1.0)],
+                        fill.filled(),
+                    )))
+                    .map_err(|e| draw_err(&e))?;
+                let label = if v.is_finite() {
+                    format!("{v:.*}", self.decimals)
+                } else {
+                    "-".into()
+                };
+                let style = TextStyle::from((FAMILY, 15).into_font()).color(&text).pos(
+                    plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Center,
+                    ),
+                );
+                chart
+                    .draw_series(std::iter::once(Text::new(label, (x + 0.5, y + 0.5), style)))
+                    .map_err(|e| draw_err(&e))?;
+            }
+        }
+        root.present().map_err(|e| draw_err(&e))?;
+        Ok(())
+    }
+}

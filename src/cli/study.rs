@@ -8,12 +8,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use super::drop::{drops_of, run_logged};
+use super::drop::{ModelArg, drops_of, run_logged};
 use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::overrides::Override;
 use crate::config::{MachineConfig, SupportKind};
 use crate::plot::{Chart, Mark, Series};
-use crate::sim::trace::DropSummary;
+use crate::sim::ensemble::{DEFAULT_ANGLES, Ensemble, Figures, angles_deg};
+use crate::sim::offline::{DropModel, run_drop};
 use crate::sim::validation::PAPER_CLEARANCES_MM;
 
 /// The studies.
@@ -40,6 +41,14 @@ pub struct StudyArgs {
     /// Cases run at once (default: the number of CPUs).
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
+    /// Drops per case, at rotor angles at power loss spread evenly over a turn: the table gives
+    /// each figure's median and range over them and the fraction that whirl backward (one
+    /// drop cannot show a case's whirl: it is bistable in the angle).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_ANGLES)]
+    pub angles: usize,
+    /// The model.
+    #[arg(long, value_enum, default_value = "high-fidelity")]
+    pub model: ModelArg,
     /// Simulated time of each drop; default: drop.duration_s.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
@@ -64,15 +73,26 @@ pub struct Case {
     pub fluid_inertia: bool,
 }
 
-/// One case's outcome.
+/// One drop of a case, at one rotor angle at power loss.
+#[derive(Debug, Clone, Serialize)]
+struct AngleDrop {
+    angle_deg: f64,
+    #[serde(flatten)]
+    figures: Figures,
+    wall_time_s: f64,
+}
+
+/// One case's outcome: its drops over the angles and their ensemble; the first angle's drop
+/// is logged.
 #[derive(Debug, Clone, Serialize)]
 struct CaseResult {
     #[serde(flatten)]
     case: Case,
     log: String,
     #[serde(flatten)]
-    summary: DropSummary,
+    ensemble: Ensemble,
     wall_time_s: f64,
+    by_angle: Vec<AngleDrop>,
 }
 
 fn cases(name: StudyName, config: &MachineConfig) -> Vec<Case> {
@@ -120,11 +140,19 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
             reason: "this study needs an [sfd] section".into(),
         });
     }
+    let angles = angles_deg(args.angles).map_err(|e| CliError::Usage {
+        option: "--angles",
+        reason: e.to_string(),
+    })?;
+    let model = DropModel::from(args.model);
     let case_configs = cases
         .iter()
         .map(|c| case_config(&config, c))
         .collect::<Result<Vec<_>, _>>()?;
-    let jobs = job_count(args.jobs, cases.len());
+    let runs: Vec<(usize, usize)> = (0..cases.len())
+        .flat_map(|i| (0..angles.len()).map(move |k| (i, k)))
+        .collect();
+    let jobs = job_count(args.jobs, runs.len());
     let study = format!("{:?}", args.name).to_lowercase();
     let out = args
         .out
@@ -135,62 +163,76 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
         cause,
     })?;
 
-    let total_us = (drop.duration_s * 1e6) as u64 * cases.len() as u64;
+    let total_us = (drop.duration_s * 1e6) as u64 * runs.len() as u64;
     let progress = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new(total_us / 1000);
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} study [{bar:40}] {pos}/{len} ms simulated over all cases, {elapsed} (eta {eta})")
+            indicatif::ProgressStyle::with_template("{spinner} study [{bar:40}] {pos}/{len} ms simulated over all drops, {elapsed} (eta {eta})")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         bar
     });
     let done_us = AtomicU64::new(0);
-    let indices: Vec<usize> = (0..cases.len()).collect();
-    let results = in_parallel(&indices, jobs, |&i| {
-        run_case(&case_configs[i], &cases[i], &out, |dt_us| {
-            let now = done_us.fetch_add(dt_us, Ordering::Relaxed) + dt_us;
-            if let Some(bar) = &progress {
-                bar.set_position(now / 1000);
-            }
-        })
+    let results = in_parallel(&runs, jobs, |&(i, k)| {
+        let log = (k == 0).then(|| case_log(&out, &cases[i]));
+        run_angle(
+            &case_configs[i],
+            model,
+            angles[k],
+            log.as_deref(),
+            |dt_us| {
+                let now = done_us.fetch_add(dt_us, Ordering::Relaxed) + dt_us;
+                if let Some(bar) = &progress {
+                    bar.set_position(now / 1000);
+                }
+            },
+        )
     });
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
-    let mut done = Vec::new();
-    for (case, r) in cases.iter().zip(results) {
+    let mut drops: Vec<Vec<AngleDrop>> = cases.iter().map(|_| Vec::new()).collect();
+    for (&(i, _), r) in runs.iter().zip(results) {
+        let failed = |reason: String| CliError::Case {
+            command: "study",
+            case: cases[i].label.clone(),
+            reason,
+        };
         match r {
-            Some(Ok(r)) => done.push(r),
-            Some(Err(e)) => {
-                return Err(CliError::Case {
-                    command: "study",
-                    case: case.label.clone(),
-                    reason: e.to_string(),
-                });
-            }
-            None => {
-                return Err(CliError::Case {
-                    command: "study",
-                    case: case.label.clone(),
-                    reason: "did not run".into(),
-                });
-            }
+            Some(Ok(d)) => drops[i].push(d),
+            Some(Err(e)) => return Err(failed(e.to_string())),
+            None => return Err(failed("did not run".into())),
         }
     }
+    let done: Vec<CaseResult> = cases
+        .iter()
+        .zip(drops)
+        .map(|(case, drops)| CaseResult {
+            case: case.clone(),
+            log: case_log(&out, case).display().to_string(),
+            ensemble: Ensemble::of(drops.iter().map(|d| &d.figures)),
+            wall_time_s: drops.iter().map(|d| d.wall_time_s).sum(),
+            by_angle: drops,
+        })
+        .collect();
     let plots = draw(&study, &done, &out)?;
     if args.json {
         #[derive(Serialize)]
         struct Report<'a> {
             study: &'a str,
             machine: &'a str,
+            model: &'static str,
             duration_s: f64,
+            angles_deg: &'a [f64],
             cases: &'a [CaseResult],
             plots: Vec<String>,
         }
         let report = Report {
             study: &study,
             machine: &config.name,
+            model: model.name(),
             duration_s: drop.duration_s,
+            angles_deg: &angles,
             cases: &done,
             plots: plots.iter().map(|p| p.display().to_string()).collect(),
         };
@@ -199,33 +241,58 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
         s.push('\n');
         return print_stdout(&s);
     }
+    print_stdout(&table(
+        &study,
+        &config.name,
+        model,
+        drop.duration_s,
+        jobs,
+        &done,
+        &plots,
+    ))
+}
+
+/// The study's Markdown table: each figure's median [smallest–largest] over the angles, and
+/// the drops that whirl backward.
+fn table(
+    study: &str,
+    machine: &str,
+    model: DropModel,
+    duration_s: f64,
+    jobs: usize,
+    done: &[CaseResult],
+    plots: &[PathBuf],
+) -> String {
     let mut t = String::new();
+    let angles = done.first().map_or(0, |r| r.ensemble.drops);
     let _ = writeln!(
         t,
-        "study {study}: {}, {} cases of {:.2} s, {jobs} at a time\n",
-        config.name,
+        "study {study}: {machine}, {} model, {} cases of {angles} drops of {duration_s:.2} s (rotor angles at power loss over a turn), {jobs} at a time; median [smallest-largest]\n",
+        model.name(),
         done.len(),
-        drop.duration_s
     );
     let _ = writeln!(
         t,
-        "| case | max penetration (um) | max contact force (N) | backward whirl | whirl ratio | max ball temp rise (C) | drops to failure | wall (s) |"
+        "| case | max penetration (um) | max contact force (N) | backward whirl (drops) | whirl ratio | max ball temp rise (C) | drops to failure | wall (s) |"
     );
     let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
-    for r in &done {
-        let s = &r.summary;
-        let life = s
-            .drops_to_failure
-            .map_or_else(|| "no damage".to_string(), |d| format!("{d:.3e}"));
+    for r in done {
+        let e = &r.ensemble;
+        let m = &e.median;
+        let life = match (m.drops_to_failure, e.drops_to_failure_range) {
+            (Some(d), Some([lo, hi])) => format!("{d:.3e} [{lo:.3e}–{hi:.3e}]"),
+            (None, Some([lo, hi])) => format!("none in most [{lo:.3e}–{hi:.3e}]"),
+            _ => "no damage".to_string(),
+        };
         let _ = writeln!(
             t,
-            "| {} | {:.1} | {:.0} | {} | {:.3} | {:.2} | {life} | {:.1} |",
+            "| {} | {} | {} | {} | {} | {} | {life} | {:.1} |",
             r.case.label,
-            s.max_penetration_um,
-            s.max_contact_force_n,
-            if s.backward_whirl { "yes" } else { "no" },
-            s.whirl_ratio,
-            s.max_ball_temp_rise_c,
+            Ensemble::cell(m.max_penetration_um, e.max_penetration_um_range, 1),
+            Ensemble::cell(m.max_contact_force_n, e.max_contact_force_n_range, 0),
+            e.whirl_cell(),
+            Ensemble::cell(m.whirl_ratio, e.whirl_ratio_range, 3),
+            Ensemble::cell(m.max_ball_temp_rise_c, e.max_ball_temp_rise_c_range, 2),
             r.wall_time_s
         );
     }
@@ -233,10 +300,10 @@ pub fn run(args: &StudyArgs) -> Result<(), CliError> {
     for p in plots {
         let _ = writeln!(t, "{}", p.display());
     }
-    print_stdout(&t)
+    t
 }
 
-/// `config` with the case's support and clearance, validated.
+/// `config` with the case's support, clearance and fluid inertia, validated.
 fn case_config(config: &MachineConfig, case: &Case) -> Result<MachineConfig, CliError> {
     let origin = format!("case {}", case.label);
     let mut overrides = vec![Override::new(&origin, "drop.support", &case.support)?];
@@ -247,38 +314,57 @@ fn case_config(config: &MachineConfig, case: &Case) -> Result<MachineConfig, Cli
             &(c * 1e-3),
         )?);
     }
+    if config.sfd.is_some() {
+        overrides.push(Override::new(
+            &origin,
+            "sfd.fluid_inertia",
+            &case.fluid_inertia,
+        )?);
+    }
     Ok(config.overridden(&overrides)?)
 }
 
-fn run_case(
+/// Where a case's logged drop (its first angle's) goes.
+fn case_log(out: &Path, case: &Case) -> PathBuf {
+    out.join(format!("{}.mcap", case.label))
+}
+
+/// One drop of a case at `angle_deg` in `model`, logged to `log` if given; `progress_us` gets
+/// the simulated microseconds as they pass.
+fn run_angle(
     config: &MachineConfig,
-    case: &Case,
-    out: &Path,
+    model: DropModel,
+    angle_deg: f64,
+    log: Option<&Path>,
     mut progress_us: impl FnMut(u64),
-) -> Result<CaseResult, CliError> {
+) -> Result<AngleDrop, CliError> {
+    let mut config = config.clone();
+    config.rotor.turn_unbalances(angle_deg);
     let options = config.drop.clone().ok_or(CliError::Usage {
         option: "--config",
         reason: "the file has no [drop] section".into(),
     })?;
-    let log = out.join(format!("{}.mcap", case.label));
     let mut last_us = 0u64;
-    let (summary, wall_time_s) = run_logged(
-        config,
-        &options,
-        case.fluid_inertia,
-        crate::sim::offline::DropModel::HighFidelity,
-        &log,
-        |t| {
-            let now = (t * 1e6) as u64;
-            progress_us(now.saturating_sub(last_us));
-            last_us = now;
-        },
-    )?;
-    Ok(CaseResult {
-        case: case.clone(),
-        log: log.display().to_string(),
-        summary,
-        wall_time_s,
+    let mut on_progress = |t: f64| {
+        let now = (t * 1e6) as u64;
+        progress_us(now.saturating_sub(last_us));
+        last_us = now;
+    };
+    let started = std::time::Instant::now();
+    let summary = match log {
+        Some(log) => {
+            let fluid_inertia = config.sfd.as_ref().is_some_and(|s| s.fluid_inertia);
+            run_logged(&config, &options, fluid_inertia, model, log, on_progress)?.0
+        }
+        None => run_drop(&config, &options, model, |sample, _| {
+            on_progress(sample.time_s);
+            true
+        })?,
+    };
+    Ok(AngleDrop {
+        angle_deg,
+        figures: Figures::from(&summary),
+        wall_time_s: started.elapsed().as_secs_f64(),
     })
 }
 
@@ -287,34 +373,39 @@ fn run_case(
 fn draw(study: &str, results: &[CaseResult], out: &Path) -> Result<Vec<PathBuf>, CliError> {
     let mut written = Vec::new();
     let by_clearance =
-        |inertia: bool, value: &dyn Fn(&DropSummary) -> Option<f64>| -> Vec<(f64, f64)> {
+        |inertia: bool, value: &dyn Fn(&Ensemble) -> Option<f64>| -> Vec<(f64, f64)> {
             results
                 .iter()
                 .filter(|r| r.case.fluid_inertia == inertia)
-                .filter_map(|r| Some((r.case.sfd_clearance_mm?, value(&r.summary)?)))
+                .filter_map(|r| Some((r.case.sfd_clearance_mm?, value(&r.ensemble)?)))
                 .collect()
         };
-    type Figure<'a> = (&'a str, &'a str, Box<dyn Fn(&DropSummary) -> Option<f64>>);
-    let figures: [Figure; 4] = [
+    type Figure<'a> = (&'a str, &'a str, Box<dyn Fn(&Ensemble) -> Option<f64>>);
+    let figures: [Figure; 5] = [
         (
             "max-penetration",
-            "max penetration (um)",
-            Box::new(|s| Some(s.max_penetration_um)),
+            "median max penetration (um)",
+            Box::new(|e| Some(e.median.max_penetration_um)),
         ),
         (
             "max-contact-force",
-            "max contact force (N)",
-            Box::new(|s| Some(s.max_contact_force_n)),
+            "median max contact force (N)",
+            Box::new(|e| Some(e.median.max_contact_force_n)),
         ),
         (
             "max-ball-temp-rise",
-            "max ball temperature rise (C)",
-            Box::new(|s| Some(s.max_ball_temp_rise_c)),
+            "median max ball temperature rise (C)",
+            Box::new(|e| Some(e.median.max_ball_temp_rise_c)),
         ),
         (
             "drops-to-failure",
-            "log10 drops to failure",
-            Box::new(|s| s.drops_to_failure.map(f64::log10)),
+            "log10 median drops to failure",
+            Box::new(|e| e.median.drops_to_failure.map(f64::log10)),
+        ),
+        (
+            "backward-whirl-fraction",
+            "fraction of drops whirling backward",
+            Box::new(|e| Some(e.backward_whirl_fraction)),
         ),
     ];
     if results.iter().any(|r| r.case.sfd_clearance_mm.is_some()) && study != "supports" {
@@ -337,7 +428,7 @@ fn draw(study: &str, results: &[CaseResult], out: &Path) -> Result<Vec<PathBuf>,
             if let Some(soft) = results
                 .iter()
                 .find(|r| r.case.support == SupportKind::Soft)
-                .and_then(|r| value(&r.summary))
+                .and_then(|r| value(&r.ensemble))
             {
                 let xs: Vec<f64> = results
                     .iter()

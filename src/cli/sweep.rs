@@ -173,7 +173,8 @@ fn run_local(args: &RunArgs) -> Result<(), CliError> {
         .cases
         .first()
         .and_then(|c| c.config.drop.as_ref())
-        .map_or(0.0, |d| d.duration_s);
+        .map_or(0.0, |d| d.duration_s)
+        * sweep.angles_deg.len() as f64;
     let progress = std::io::stderr().is_terminal().then(|| {
         let total_ms = (duration_s * 1e3 * pending.len() as f64).round() as u64;
         let bar = indicatif::ProgressBar::new(total_ms.max(1));

@@ -10,10 +10,10 @@ use serde::Serialize;
 use super::drop::drops_of;
 use super::{CliError, in_parallel, job_count, print_stdout};
 use crate::config::{BallDynamics, SupportKind};
+use crate::sim::ensemble::{DEFAULT_ANGLES, Ensemble, angles_deg};
 use crate::sim::validation::{
-    CaseSet, Comparison, DEFAULT_PHASES, Ensemble, FORCE_TOLERANCE, LIFE_FACTOR,
-    PENETRATION_TOLERANCE, PhasedDrop, ValidationError, case_config, cases, compare, phases,
-    run_phased_drop,
+    CaseSet, Comparison, FORCE_TOLERANCE, LIFE_FACTOR, PENETRATION_TOLERANCE, PhasedDrop,
+    ValidationError, case_config, cases, compare, run_phased_drop,
 };
 
 /// Which cases to run.
@@ -60,7 +60,7 @@ pub struct ValidateArgs {
     pub jobs: Option<usize>,
     /// Drops per case, at rotor angles at power loss spread evenly over a turn; the models'
     /// medians over them are compared (a drop's whirl-onset peak depends on that angle).
-    #[arg(long, value_name = "K", default_value_t = DEFAULT_PHASES)]
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_ANGLES)]
     pub phases: usize,
     /// One JSON object on stdout instead of a table.
     #[arg(long)]
@@ -79,7 +79,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             reason: "these cases need an [sfd] section in the configuration".into(),
         });
     }
-    let phases = phases(args.phases).map_err(|e| CliError::Usage {
+    let phases = angles_deg(args.phases).map_err(|e| CliError::Usage {
         option: "--phases",
         reason: e.to_string(),
     })?;
@@ -171,34 +171,36 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
         }
         let _ = writeln!(
             t,
-            "| case | support | peak force HF / reduced (N) | range HF; reduced (N) | error | penetration HF / reduced (um) | error | drops to failure HF / reduced | backward whirl HF / reduced (drops) | verdict |"
+            "each figure the median [smallest–largest] over the angles\n\n| case | support | peak force HF; reduced (N) | error | penetration HF; reduced (um) | error | drops to failure HF / reduced | backward whirl HF / reduced (drops) | whirl ratio HF; reduced | verdict |"
         );
         let _ = writeln!(t, "|---|---|---|---|---|---|---|---|---|---|");
         for c in &done {
             let (h, r) = (&c.high_fidelity, &c.reduced);
             let life = |d: Option<f64>| d.map_or("none".to_string(), |d| format!("{d:.3e}"));
-            let range = |e: &Ensemble| {
-                let [lo, hi] = e.max_contact_force_n_range;
-                format!("{lo:.0}-{hi:.0}")
+            let force = |e: &Ensemble| {
+                Ensemble::cell(e.median.max_contact_force_n, e.max_contact_force_n_range, 0)
             };
+            let penetration = |e: &Ensemble| {
+                Ensemble::cell(e.median.max_penetration_um, e.max_penetration_um_range, 1)
+            };
+            let ratio = |e: &Ensemble| Ensemble::cell(e.median.whirl_ratio, e.whirl_ratio_range, 3);
             let _ = writeln!(
                 t,
-                "| {} | {} | {:.0} / {:.0} | {}; {} | {:+.1}% | {:.1} / {:.1} | {:+.1}% | {} / {} | {} / {} of {} | {} |",
+                "| {} | {} | {}; {} | {:+.1}% | {}; {} | {:+.1}% | {} / {} | {} / {} | {}; {} | {} |",
                 c.case.label,
                 c.case.support.name(),
-                h.median.max_contact_force_n,
-                r.median.max_contact_force_n,
-                range(h),
-                range(r),
+                force(h),
+                force(r),
                 c.contact_force_error * 100.0,
-                h.median.max_penetration_um,
-                r.median.max_penetration_um,
+                penetration(h),
+                penetration(r),
                 c.penetration_error * 100.0,
                 life(h.median.drops_to_failure),
                 life(r.median.drops_to_failure),
-                h.backward_whirl_drops,
-                r.backward_whirl_drops,
-                c.drops.len(),
+                h.whirl_cell(),
+                r.whirl_cell(),
+                ratio(h),
+                ratio(r),
                 if c.pass { "agrees" } else { "DISAGREES" }
             );
         }

@@ -25,7 +25,8 @@ use crate::model::sfd::{FilmCoefficients, MAX_FILM_ECCENTRICITY, SfdError};
 use crate::model::thermal::{BALLS, FilmPath, HeatSources, LUMPS, LumpMasses, ThermalNetwork};
 use crate::sim::integrator::{OdeSystem, Rk4};
 use crate::sim::trace::{
-    BearingSample, DropEvent, DropSample, DropSummary, ENERGY_TERMS, EnergyTerms, WhirlTracker,
+    BEARING_ENERGY_TERMS, BearingEnergy, BearingSample, DropEvent, DropSample, DropSummary,
+    ENERGY_TERMS, EnergyBalance, EnergyTerms, WhirlTracker,
 };
 
 /// Errors of the drop set-up and run.
@@ -242,8 +243,11 @@ impl Layout {
     fn energy(&self) -> usize {
         self.station(self.stations)
     }
+    fn bearing_energy(&self, b: usize) -> usize {
+        self.energy() + ENERGY_TERMS + b * BEARING_ENERGY_TERMS
+    }
     fn len(&self) -> usize {
-        self.energy() + ENERGY_TERMS
+        self.bearing_energy(self.stations)
     }
 }
 
@@ -298,6 +302,8 @@ struct RotorContact {
     torque_on_rotor_n_m: f64,
     torque_on_inner_n_m: f64,
     friction_power_w: f64,
+    /// The friction's power on the journal's motion relative to the race (the whirl's drive).
+    whirl_power_w: f64,
     damping_power_w: f64,
 }
 
@@ -540,6 +546,7 @@ impl DropSystem {
             torque_on_rotor_n_m: -st.journal_radius_m * friction,
             torque_on_inner_n_m: self.bearing.bore_radius_m * friction,
             friction_power_w: friction * slip,
+            whirl_power_w: -friction * (tan[0] * rel_v[0] + tan[1] * rel_v[1]),
             damping_power_w: (normal - elastic) * rate,
         }
     }
@@ -599,6 +606,18 @@ impl DropSystem {
                     SnCurve::AISI_52100_SHEAR,
                 )
                 .map_err(|cause| DropError::Fatigue { time_s: 0.0, cause })
+            })
+            .collect()
+    }
+
+    /// Each bearing's energy accumulators at state `y`.
+    pub fn bearing_energy(&self, y: &[f64]) -> Vec<BearingEnergy> {
+        (0..self.layout.stations)
+            .map(|b| {
+                let e = self.layout.bearing_energy(b);
+                let mut terms = [0.0; BEARING_ENERGY_TERMS];
+                terms.copy_from_slice(&y[e..e + BEARING_ENERGY_TERMS]);
+                BearingEnergy::from_terms(&terms)
             })
             .collect()
     }
@@ -719,6 +738,8 @@ impl OdeSystem for DropSystem {
         let mut power = [0.0; ENERGY_TERMS];
         let g = self.gravity_m_s2;
         for b in 0..l.stations {
+            // This bearing's share of the dissipation is what it adds to `power`.
+            let before = power;
             let s = l.station(b);
             let c = self.rotor_contact(y, b);
             self.acc
@@ -834,6 +855,11 @@ impl OdeSystem for DropSystem {
                     power[3] -= f_film[0] * v[0] + f_film[1] * v[1];
                 }
             }
+            let e = l.bearing_energy(b);
+            for k in 0..4 {
+                dy[e + k] = power[k] - before[k];
+            }
+            dy[e + 4] = c.whirl_power_w;
         }
         // Rotor spin (eq. 35) and unbalance with its angular-acceleration term.
         let spin_accel = torque_on_rotor / self.polar_inertia_kg_m2;
@@ -879,6 +905,7 @@ where
     F: FnMut(&DropSample, &[DropEvent]) -> bool,
 {
     let mut rk = Rk4::new(system.state_len());
+    let start_energy = system.energy(&y);
     let dt = options.time_step_s;
     let steps = (options.duration_s / dt).round() as u64;
     let output_every = ((options.output_interval_s / dt).round() as u64).max(1);
@@ -928,5 +955,10 @@ where
     let mut summary = tracker.finish(&sample, taken);
     summary.outer_race_mass_scaling_kg = system.max_film_mass_scaling_kg;
     summary.set_fatigue(fatigue.iter().map(InnerRaceFatigue::finish).collect());
+    summary.energy = Some(EnergyBalance::new(
+        &start_energy,
+        &system.energy(&y),
+        system.bearing_energy(&y),
+    ));
     Ok((summary, y))
 }

@@ -2,6 +2,7 @@
 
 pub mod drop;
 pub mod drop_film;
+pub mod ensemble;
 pub mod integrator;
 pub mod modal;
 pub mod offline;

@@ -13,7 +13,9 @@ use crate::model::sfd::SfdError;
 use crate::sim::drop::{DropError, DropSystem, levitated_full_state, simulate};
 use crate::sim::reduced::{BEARINGS, Inputs, Options, Outputs, ReducedError, ReducedModel};
 use crate::sim::reduced_fatigue::{FatigueSample, ReducedFatigue, ReducedFatigueError};
-use crate::sim::trace::{BearingSample, DropEvent, DropSample, DropSummary, WhirlTracker};
+use crate::sim::trace::{
+    BearingEnergy, BearingSample, DropEvent, DropSample, DropSummary, EnergyBalance, WhirlTracker,
+};
 
 /// The model a drop runs in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
@@ -124,6 +126,7 @@ pub fn reduced_drop_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
         &qd,
         rpm_to_rad_s(config.rotor.drop_speed_rpm),
     );
+    let start_energy = model.energy(&state);
     let inputs = Inputs::UNPOWERED;
     let steps = (drop.duration_s / model.step_s()).round() as u64;
     let mut tracker = WhirlTracker::new(
@@ -157,6 +160,15 @@ pub fn reduced_drop_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
     }
     let mut summary = tracker.finish(&sample, run.steps);
     summary.set_fatigue(fatigue.summaries().into());
+    summary.energy = Some(EnergyBalance::new(
+        &start_energy,
+        &model.energy(&state),
+        state
+            .bearings
+            .iter()
+            .map(|b| BearingEnergy::from_terms(&b.energy_j))
+            .collect(),
+    ));
     Ok((summary, run))
 }
 

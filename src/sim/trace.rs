@@ -10,6 +10,82 @@ use crate::model::thermal::LUMPS;
 /// Energy accumulators: friction, contact damping, drag, damper film, heat lost to ambient.
 pub const ENERGY_TERMS: usize = 5;
 
+/// Energy accumulators of one bearing: friction, contact damping, drag, damper film (as the
+/// first four of [`ENERGY_TERMS`]) and the whirl's drive ([`BearingEnergy::whirl_drive_j`]).
+pub const BEARING_ENERGY_TERMS: usize = 5;
+
+/// Where a drop's energy went at one bearing.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct BearingEnergy {
+    /// Sliding heat of the rotor–inner-race contact, ∫ F_t v_slip dt (eq. 40-41).
+    pub friction_heat_j: f64,
+    /// Heat of contact damping: the rotor contact, the balls' contacts, the housing stop.
+    pub contact_damping_j: f64,
+    /// Heat of the drag torques, ∫ −T_d ω_i dt (eq. 28-31).
+    pub drag_heat_j: f64,
+    /// Dissipated by the damper film.
+    pub damper_j: f64,
+    /// Work of the contact's friction on the journal's motion relative to the inner race,
+    /// ∫ −F_t (t · v_rel) dt: what the friction, fed by the spin against the inner race's drag,
+    /// puts into the orbit (positive where it drives a whirl). Part of the sliding balance
+    /// F_t v_slip = F_t (Ω R_r − ω_i R_b) − whirl drive, not a heat of its own.
+    pub whirl_drive_j: f64,
+}
+
+impl BearingEnergy {
+    /// From the accumulators, in [`BEARING_ENERGY_TERMS`] order.
+    pub fn from_terms(t: &[f64; BEARING_ENERGY_TERMS]) -> Self {
+        Self {
+            friction_heat_j: t[0],
+            contact_damping_j: t[1],
+            drag_heat_j: t[2],
+            damper_j: t[3],
+            whirl_drive_j: t[4],
+        }
+    }
+
+    /// The heat of all four dissipations.
+    pub fn dissipated_j(&self) -> f64 {
+        self.friction_heat_j + self.contact_damping_j + self.drag_heat_j + self.damper_j
+    }
+}
+
+/// A drop's energy balance: the mechanical energy lost (spins, lateral motion, strain and
+/// gravity) against what the bearings dissipated.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnergyBalance {
+    /// Each bearing's share.
+    pub bearings: Vec<BearingEnergy>,
+    /// Mechanical energy at the start less at the end.
+    pub mechanical_lost_j: f64,
+    /// Dissipated over all bearings.
+    pub dissipated_j: f64,
+    /// (lost − dissipated) / lost: how well the balance closes (the contacts' potentials, a
+    /// few joules, are left out of the mechanical energy).
+    pub closure_error: f64,
+}
+
+impl EnergyBalance {
+    /// The balance between the energies `start` and `end` with the bearings' shares.
+    pub fn new(start: &EnergyTerms, end: &EnergyTerms, bearings: Vec<BearingEnergy>) -> Self {
+        let total = |e: &EnergyTerms| {
+            e.rotor_spin_j + e.inner_spin_j + e.lateral_kinetic_j + e.potential_j
+        };
+        let mechanical_lost_j = total(start) - total(end);
+        let dissipated_j = bearings.iter().map(BearingEnergy::dissipated_j).sum();
+        Self {
+            bearings,
+            mechanical_lost_j,
+            dissipated_j,
+            closure_error: if mechanical_lost_j != 0.0 {
+                (mechanical_lost_j - dissipated_j) / mechanical_lost_j
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
 /// Observables of one bearing at one instant.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct BearingSample {
@@ -133,6 +209,36 @@ pub struct DropSummary {
     pub drops_to_failure: Option<f64>,
     /// Each bearing's inner-race fatigue count.
     pub fatigue: Vec<FatigueSummary>,
+    /// When the largest contact force occurred.
+    pub max_contact_force_at_s: f64,
+    /// The drop's phases, each bearing on its own clock: the largest contact force of each.
+    pub windows: DropWindows,
+    /// Per bearing, how long after its first contact the inner race reached
+    /// [`SPUN_UP_FRACTION`] of the rotor's spin speed (none if it never did).
+    pub inner_spin_up_s: Vec<Option<f64>>,
+    /// The energy balance of an offline drop (none for the emulator's run).
+    pub energy: Option<EnergyBalance>,
+}
+
+/// The first impact lasts this long from a bearing's first contact.
+pub const IMPACT_WINDOW_S: f64 = 0.01;
+
+/// The inner race counts as spun up at this fraction of the rotor's spin speed (rolling without
+/// slip at the contact runs it at R_journal / R_bore of it, 1 − c/R_bore: 0.99 on the paper's
+/// machine).
+pub const SPUN_UP_FRACTION: f64 = 0.95;
+
+/// The largest contact force in each phase of a drop at a bearing: the impact (the first
+/// [`IMPACT_WINDOW_S`] after its first contact), the spin-up (from then until its inner race is
+/// spun up) and the sustained phase after; over both bearings.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct DropWindows {
+    /// Largest force of the impact.
+    pub impact_max_contact_force_n: f64,
+    /// Largest force of the spin-up.
+    pub spin_up_max_contact_force_n: f64,
+    /// Largest force once spun up.
+    pub sustained_max_contact_force_n: f64,
 }
 
 /// One bearing's orbit over the judged window.
@@ -166,6 +272,9 @@ pub struct WhirlTracker {
     max_ball_rise_c: f64,
     first_contact_s: Vec<Option<f64>>,
     whirl_onset_s: Option<f64>,
+    max_force_at_s: f64,
+    windows: DropWindows,
+    spun_up_s: Vec<Option<f64>>,
 }
 
 impl DropSummary {
@@ -196,6 +305,9 @@ impl WhirlTracker {
             max_ball_rise_c: 0.0,
             first_contact_s: vec![None; bearings],
             whirl_onset_s: None,
+            max_force_at_s: 0.0,
+            windows: DropWindows::default(),
+            spun_up_s: vec![None; bearings],
         }
     }
 
@@ -208,7 +320,10 @@ impl WhirlTracker {
         }
         for (b, o) in s.bearings.iter().enumerate() {
             self.max_penetration_m = self.max_penetration_m.max(o.penetration_m);
-            self.max_force_n = self.max_force_n.max(o.contact_force_n);
+            if o.contact_force_n > self.max_force_n {
+                self.max_force_n = o.contact_force_n;
+                self.max_force_at_s = s.time_s;
+            }
             self.max_ball_rise_c = self.max_ball_rise_c.max(o.ball_temperature_rise_c);
             let touching = o.contact_force_n > 0.0;
             if touching && self.first_contact_s[b].is_none() {
@@ -217,6 +332,22 @@ impl WhirlTracker {
                     bearing: b,
                     time_s: s.time_s,
                 });
+            }
+            if let Some(first) = self.first_contact_s[b] {
+                if self.spun_up_s[b].is_none()
+                    && o.inner_speed_rad_s >= SPUN_UP_FRACTION * s.spin_speed_rad_s
+                {
+                    self.spun_up_s[b] = Some(s.time_s - first);
+                }
+                let w = &mut self.windows;
+                let peak = if s.time_s < first + IMPACT_WINDOW_S {
+                    &mut w.impact_max_contact_force_n
+                } else if self.spun_up_s[b].is_none() {
+                    &mut w.spin_up_max_contact_force_n
+                } else {
+                    &mut w.sustained_max_contact_force_n
+                };
+                *peak = peak.max(o.contact_force_n);
             }
             let raw = o.journal_xy_m[1].atan2(o.journal_xy_m[0]);
             if let Some(prev) = self.last_raw[b] {
@@ -290,6 +421,72 @@ impl WhirlTracker {
             outer_race_mass_scaling_kg: 0.0,
             drops_to_failure: None,
             fatigue: Vec::new(),
+            max_contact_force_at_s: self.max_force_at_s,
+            windows: self.windows,
+            inner_spin_up_s: self.spun_up_s.clone(),
+            energy: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bearing's drop on its own clock: the first [`IMPACT_WINDOW_S`] after its first contact
+    /// is the impact, then the spin-up until its inner race reaches [`SPUN_UP_FRACTION`] of the
+    /// rotor's speed, then the sustained phase; each window keeps its own peak and the
+    /// summary says when the largest force came.
+    #[test]
+    fn windows_split_the_peaks_by_each_bearings_phase() {
+        let mut tracker = WhirlTracker::new(2, 0.5);
+        let mut events = Vec::new();
+        // (time, force at bearing 0, its inner race's speed; bearing 1 touches 10 ms later)
+        let samples = [
+            (0.000, 0.0, 0.0),
+            (0.008, 5_000.0, 10.0),
+            (0.017, 7_000.0, 50.0),
+            (0.019, 3_000.0, 60.0),
+            (0.200, 40_000.0, 900.0),
+            (0.250, 10_000.0, 960.0),
+            (0.400, 20_000.0, 990.0),
+        ];
+        for &(t, force, inner) in &samples {
+            let bearing = |force_n: f64, inner_speed_rad_s: f64| BearingSample {
+                contact_force_n: force_n,
+                inner_speed_rad_s,
+                ..BearingSample::default()
+            };
+            let late = if t >= 0.018 { 1_000.0 } else { 0.0 };
+            let s = DropSample {
+                time_s: t,
+                spin_speed_rad_s: 1_000.0,
+                bearings: vec![bearing(force, inner), bearing(late, 0.0)],
+                ..DropSample::default()
+            };
+            tracker.push(&s, &mut events);
+        }
+        let last = DropSample {
+            time_s: 0.4,
+            bearings: vec![BearingSample::default(); 2],
+            ..DropSample::default()
+        };
+        let summary = tracker.finish(&last, 7);
+        assert_eq!(summary.first_contact_s, vec![Some(0.008), Some(0.019)]);
+        assert_eq!(
+            summary.windows,
+            DropWindows {
+                impact_max_contact_force_n: 7_000.0,
+                spin_up_max_contact_force_n: 40_000.0,
+                sustained_max_contact_force_n: 20_000.0,
+            }
+        );
+        assert_eq!(summary.max_contact_force_n, 40_000.0);
+        assert_eq!(summary.max_contact_force_at_s, 0.2);
+        // 960 rad/s of 1000 at 0.25 s, 0.242 s after the first contact; bearing 1 never.
+        let spun = summary.inner_spin_up_s[0].unwrap();
+        assert!((spun - 0.242).abs() < 1e-12, "{spun}");
+        assert_eq!(summary.inner_spin_up_s[1], None);
+        assert_eq!(summary.energy, None);
     }
 }

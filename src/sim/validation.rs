@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use crate::config::overrides::{Override, OverrideError};
 use crate::config::{MachineConfig, SupportKind};
+use crate::sim::ensemble::{Ensemble, Figures};
 use crate::sim::offline::{DropModel, OfflineDropError, ReducedRun, reduced_drop, run_drop};
 use crate::sim::trace::DropSummary;
 
@@ -24,18 +25,9 @@ pub const LIFE_FACTOR: f64 = 1.6;
 /// The damper clearances of the paper's sections 9-10, in mm.
 pub const PAPER_CLEARANCES_MM: [f64; 4] = [0.127, 0.1905, 0.254, 0.381];
 
-/// Drops per case by default.
-pub const DEFAULT_PHASES: usize = 8;
-
 /// Why a validation could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum ValidationError {
-    /// A phase count out of range.
-    #[error("must be 1 to 360, got {count}")]
-    Phases {
-        /// The count asked for.
-        count: usize,
-    },
     /// The configuration has no `[drop]` section.
     #[error("the configuration has no [drop] section")]
     NoDrop,
@@ -67,16 +59,6 @@ pub enum CaseSet {
     Sfd,
     /// The damper clearance sweep.
     Clearance,
-}
-
-/// The drop phases of `count` drops a case: 360° k / count for k < count.
-pub fn phases(count: usize) -> Result<Vec<f64>, ValidationError> {
-    if !(1..=360).contains(&count) {
-        return Err(ValidationError::Phases { count });
-    }
-    Ok((0..count)
-        .map(|k| 360.0 * k as f64 / count as f64)
-        .collect())
 }
 
 /// One case.
@@ -140,106 +122,6 @@ pub struct Comparison {
     pub reduced_wall_s: f64,
     /// Each drop.
     pub drops: Vec<PhasedDrop>,
-}
-
-/// The figures of one drop that the models are compared on.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Figures {
-    /// Peak rotor–inner-race contact force.
-    pub max_contact_force_n: f64,
-    /// Largest penetration of the journal past its clearance.
-    pub max_penetration_um: f64,
-    /// The drop ends in backward whirl.
-    pub backward_whirl: bool,
-    /// The whirl's angular speed over the spin's, over the judged window.
-    pub whirl_ratio: f64,
-    /// The first contact at either bearing.
-    pub first_contact_s: Option<f64>,
-    /// The backward whirl's first full turn (none without one).
-    pub whirl_onset_s: Option<f64>,
-    /// Inner-race life in drops like this one (eq. 58), the weaker race's.
-    pub drops_to_failure: Option<f64>,
-}
-
-impl From<&DropSummary> for Figures {
-    fn from(s: &DropSummary) -> Self {
-        Self {
-            max_contact_force_n: s.max_contact_force_n,
-            max_penetration_um: s.max_penetration_um,
-            backward_whirl: s.backward_whirl,
-            whirl_ratio: s.whirl_ratio,
-            first_contact_s: s.first_contact_s.iter().flatten().copied().reduce(f64::min),
-            whirl_onset_s: s.whirl_onset_s,
-            drops_to_failure: s.drops_to_failure,
-        }
-    }
-}
-
-/// One model's drops of a case: the medians of the figures over the drop phases (a backward
-/// whirl when more than half of the drops end in one), and the spread of the peaks.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Ensemble {
-    /// The medians (a backward whirl and a life where more than half of the drops have one).
-    #[serde(flatten)]
-    pub median: Figures,
-    /// Smallest and largest peak contact force over the drops.
-    pub max_contact_force_n_range: [f64; 2],
-    /// Smallest and largest penetration over the drops.
-    pub max_penetration_um_range: [f64; 2],
-    /// Drops that end in a backward whirl.
-    pub backward_whirl_drops: usize,
-}
-
-/// Median of the values (the mean of the middle two for an even count); `None` when empty.
-pub fn median(mut values: Vec<f64>) -> Option<f64> {
-    values.sort_by(f64::total_cmp);
-    let n = values.len();
-    match n {
-        0 => None,
-        _ if n % 2 == 1 => Some(values[n / 2]),
-        _ => Some(0.5 * (values[n / 2 - 1] + values[n / 2])),
-    }
-}
-
-impl Ensemble {
-    /// The ensemble of one model's drops.
-    pub fn of<'a>(drops: impl Iterator<Item = &'a Figures> + Clone) -> Self {
-        let collect = |f: fn(&Figures) -> Option<f64>| drops.clone().filter_map(f).collect();
-        let range = |f: fn(&Figures) -> f64| {
-            drops
-                .clone()
-                .map(f)
-                .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], v| {
-                    [lo.min(v), hi.max(v)]
-                })
-        };
-        let count = drops.clone().count();
-        let backward_whirl_drops = drops.clone().filter(|d| d.backward_whirl).count();
-        let damaged = drops
-            .clone()
-            .filter(|d| d.drops_to_failure.is_some())
-            .count();
-        Self {
-            median: Figures {
-                max_contact_force_n: median(collect(|d| Some(d.max_contact_force_n)))
-                    .unwrap_or(f64::NAN),
-                max_penetration_um: median(collect(|d| Some(d.max_penetration_um)))
-                    .unwrap_or(f64::NAN),
-                backward_whirl: 2 * backward_whirl_drops > count,
-                whirl_ratio: median(collect(|d| Some(d.whirl_ratio))).unwrap_or(f64::NAN),
-                first_contact_s: median(collect(|d| d.first_contact_s)),
-                whirl_onset_s: median(collect(|d| d.whirl_onset_s)),
-                drops_to_failure: if 2 * damaged > count {
-                    median(collect(|d| d.drops_to_failure))
-                } else {
-                    None
-                },
-            },
-            max_contact_force_n_range: range(|d| d.max_contact_force_n),
-            max_penetration_um_range: range(|d| d.max_penetration_um),
-            backward_whirl_drops,
-        }
-    }
 }
 
 /// The cases of `set` on `config` (the damper's at its configured clearance and at the paper's).
@@ -362,55 +244,17 @@ mod tests {
         Figures {
             max_contact_force_n: force_n,
             max_penetration_um: force_n / 200.0,
+            max_ball_temp_rise_c: 20.0,
             backward_whirl: whirl,
             whirl_ratio: if whirl { -0.4 } else { 0.0 },
+            contact_fraction: 1.0,
+            final_spin_speed_rpm: 19_000.0,
+            max_contact_force_at_s: 0.02,
+            window_max_contact_force_n: [force_n, 0.0, 0.0],
             first_contact_s: Some(7.8e-3),
             whirl_onset_s: whirl.then_some(0.05),
             drops_to_failure: life,
         }
-    }
-
-    #[test]
-    fn phases_spread_evenly_over_a_turn() {
-        assert_eq!(phases(1).ok(), Some(vec![0.0]));
-        assert_eq!(phases(4).ok(), Some(vec![0.0, 90.0, 180.0, 270.0]));
-        assert_eq!(phases(8).map(|p| p[7]).ok(), Some(315.0));
-        for bad in [0, 361] {
-            assert!(
-                matches!(phases(bad), Err(ValidationError::Phases { count }) if count == bad),
-                "{bad}"
-            );
-        }
-    }
-
-    #[test]
-    fn median_of_odd_and_even_counts() {
-        assert_eq!(median(vec![]), None);
-        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
-        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), Some(2.5));
-    }
-
-    /// The medians, not one drop, carry the verdict; the verdict on whirl is the majority's and a
-    /// tie is not a majority.
-    #[test]
-    fn ensemble_takes_medians_ranges_and_the_majority() {
-        let drops = [
-            drop_with(40e3, true, Some(10.0)),
-            drop_with(30e3, true, Some(20.0)),
-            drop_with(80e3, false, Some(2.0)),
-            drop_with(35e3, true, None),
-        ];
-        let e = Ensemble::of(drops.iter());
-        assert_eq!(e.median.max_contact_force_n, 37.5e3);
-        assert_eq!(e.median.max_penetration_um, 187.5);
-        assert_eq!(e.max_contact_force_n_range, [30e3, 80e3]);
-        assert_eq!(e.backward_whirl_drops, 3);
-        assert!(e.median.backward_whirl);
-        assert_eq!(e.median.drops_to_failure, Some(10.0));
-        let tie = Ensemble::of(drops[1..3].iter());
-        assert!(!tie.median.backward_whirl);
-        let undamaged = Ensemble::of(drops[3..].iter());
-        assert_eq!(undamaged.median.drops_to_failure, None);
     }
 
     /// A case passes on its medians even when one drop's peak is far off, and fails when the

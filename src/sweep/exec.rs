@@ -1,4 +1,5 @@
-//! Running one case: its drop on the plan's model, the summary, the result file.
+//! Running one case: its drops on the plan's model at the plan's rotor angles, their ensemble
+//! as the case's summary, the result file.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -8,6 +9,10 @@ use super::plan::{Case, Sweep};
 use super::result::{CaseRecord, Provenance, mcap_file, temporary_path};
 use crate::log::LogError;
 use crate::log::drop_log::DropLog;
+use serde::Serialize;
+
+use crate::config::MachineConfig;
+use crate::sim::ensemble::{Ensemble, Figures};
 use crate::sim::offline::{DropModel, OfflineDropError, run_drop};
 use crate::sim::trace::DropSummary;
 
@@ -33,16 +38,77 @@ pub enum CaseDropError {
     },
 }
 
-/// Runs the drop of `case` in `model`; with `mcap`, logs it there (written under a temporary
-/// name and renamed when finished). `on_progress` gets the simulated time as the drop
-/// advances.
-pub fn run_case_drop(
+/// One drop of a case, at one rotor angle at power loss.
+#[derive(Debug, Clone, Serialize)]
+pub struct AngleFigures {
+    /// The rotor's angle at power loss: every unbalance turned by it.
+    pub angle_deg: f64,
+    /// The drop's figures.
+    #[serde(flatten)]
+    pub figures: Figures,
+}
+
+/// A case's summary: the ensemble of its drops over the angles (the medians under the drop
+/// summary's names, the ranges and the whirl's fraction), with each drop's figures.
+#[derive(Debug, Clone, Serialize)]
+pub struct CaseSummary {
+    /// The ensemble.
+    #[serde(flatten)]
+    pub ensemble: Ensemble,
+    /// Simulated time of each drop.
+    pub sim_time_s: f64,
+    /// Steps over all the drops.
+    pub steps: u64,
+    /// Each drop, in angle order.
+    pub by_angle: Vec<AngleFigures>,
+}
+
+/// Runs the drops of `case` in `model` at `angles_deg`; with `mcap`, logs the first angle's
+/// there (written under a temporary name and renamed when finished). `on_progress` gets the
+/// simulated time over the case's drops as they advance.
+pub fn run_case_drops(
     model: DropModel,
     case: &Case,
+    angles_deg: &[f64],
+    mcap: Option<&Path>,
+    mut on_progress: impl FnMut(f64),
+) -> Result<CaseSummary, CaseDropError> {
+    let duration_s = case
+        .config
+        .drop
+        .as_ref()
+        .ok_or(CaseDropError::NoDrop)?
+        .duration_s;
+    let mut by_angle = Vec::with_capacity(angles_deg.len());
+    let mut steps = 0;
+    for (k, &angle_deg) in angles_deg.iter().enumerate() {
+        let mut config = case.config.clone();
+        config.rotor.turn_unbalances(angle_deg);
+        let before_s = k as f64 * duration_s;
+        let summary = run_one(model, &config, mcap.filter(|_| k == 0), |t| {
+            on_progress(before_s + t)
+        })?;
+        steps += summary.steps;
+        by_angle.push(AngleFigures {
+            angle_deg,
+            figures: Figures::from(&summary),
+        });
+    }
+    Ok(CaseSummary {
+        ensemble: Ensemble::of(by_angle.iter().map(|d| &d.figures)),
+        sim_time_s: duration_s,
+        steps,
+        by_angle,
+    })
+}
+
+/// One drop of `config` in `model`, logged to `mcap` if given.
+fn run_one(
+    model: DropModel,
+    config: &MachineConfig,
     mcap: Option<&Path>,
     mut on_progress: impl FnMut(f64),
 ) -> Result<DropSummary, CaseDropError> {
-    let config = &case.config;
     let drop = config.drop.as_ref().ok_or(CaseDropError::NoDrop)?;
     let Some(path) = mcap else {
         return Ok(run_drop(config, drop, model, |sample, _| {
@@ -92,7 +158,14 @@ pub fn run_case(
     let started = Instant::now();
     let mcap = sweep.keep_mcap.then(|| mcap_file(dir, case.index));
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_case_drop(sweep.model, case, mcap.as_deref(), on_progress).map_err(|e| e.to_string())
+        run_case_drops(
+            sweep.model,
+            case,
+            &sweep.angles_deg,
+            mcap.as_deref(),
+            on_progress,
+        )
+        .map_err(|e| e.to_string())
     }))
     .unwrap_or_else(|panic| {
         let what = panic

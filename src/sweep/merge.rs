@@ -103,11 +103,20 @@ fn field(name: &'static str) -> impl Fn(&Value) -> Value {
     move |s: &Value| s.get(name).cloned().unwrap_or(Value::Null)
 }
 
-/// The scalar figures of a drop summary, as CSV columns.
+/// The scalar figures of a case summary (the medians over its angles, the whirl's count and
+/// fraction, the ranges), as CSV columns.
 fn columns() -> Vec<Column> {
     macro_rules! plain {
         ($($name:literal),*) => {
             vec![$(Column { name: $name, value: |s| field($name)(s) }),*]
+        };
+    }
+    macro_rules! range {
+        ($($key:literal => $lo:literal, $hi:literal),*) => {
+            vec![$(
+                Column { name: $lo, value: |s| s.get($key).and_then(|r| r.get(0)).cloned().unwrap_or(Value::Null) },
+                Column { name: $hi, value: |s| s.get($key).and_then(|r| r.get(1)).cloned().unwrap_or(Value::Null) }
+            ),*]
         };
     }
     let mut c = plain!(
@@ -118,21 +127,46 @@ fn columns() -> Vec<Column> {
         "whirl_ratio",
         "contact_fraction",
         "final_spin_speed_rpm",
-        "drops_to_failure"
+        "drops_to_failure",
+        "first_contact_s",
+        "whirl_onset_s",
+        "sim_time_s",
+        "steps",
+        "drops",
+        "backward_whirl_drops",
+        "backward_whirl_fraction",
+        "max_contact_force_at_s"
     );
-    c.push(Column {
-        name: "first_contact_s",
-        // The earliest over the bearings.
-        value: |s| {
-            s.get("first_contact_s")
-                .and_then(Value::as_array)
-                .and_then(|a| a.iter().filter_map(Value::as_f64).reduce(f64::min))
-                .and_then(|t| serde_json::Number::from_f64(t).map(Value::Number))
-                .unwrap_or(Value::Null)
+    c.extend([
+        Column {
+            name: "impact_max_contact_force_n",
+            value: |s| window(s, 0),
         },
-    });
-    c.extend(plain!("whirl_onset_s", "sim_time_s", "steps"));
+        Column {
+            name: "spin_up_max_contact_force_n",
+            value: |s| window(s, 1),
+        },
+        Column {
+            name: "sustained_max_contact_force_n",
+            value: |s| window(s, 2),
+        },
+    ]);
+    c.extend(range!(
+        "max_penetration_um_range" => "max_penetration_um_min", "max_penetration_um_max",
+        "max_contact_force_n_range" => "max_contact_force_n_min", "max_contact_force_n_max",
+        "max_ball_temp_rise_c_range" => "max_ball_temp_rise_c_min", "max_ball_temp_rise_c_max",
+        "whirl_ratio_range" => "whirl_ratio_min", "whirl_ratio_max",
+        "drops_to_failure_range" => "drops_to_failure_min", "drops_to_failure_max"
+    ));
     c
+}
+
+/// The largest contact force of window `k` (impact, spin-up, sustained) of a case summary.
+fn window(s: &Value, k: usize) -> Value {
+    s.get("window_max_contact_force_n")
+        .and_then(|w| w.get(k))
+        .cloned()
+        .unwrap_or(Value::Null)
 }
 
 fn csv_cell(v: &Value) -> String {

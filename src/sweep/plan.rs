@@ -5,7 +5,8 @@
 //! name = "clearance"                 # optional; default: the file's stem
 //! base = "../paper.toml"             # machine configuration, relative to this file; "paper": built in
 //! model = "high_fidelity"            # or "reduced" (the real-time model)
-//! keep_mcap = false                  # also keep each case's MCAP log
+//! keep_mcap = false                  # also keep each case's MCAP log (its first angle's drop)
+//! angles = 8                         # drops per case at rotor angles over a turn (default 1)
 //!
 //! [set]                              # fixed settings of every case
 //! "drop.support" = "sfd"
@@ -53,7 +54,7 @@ use crate::rng::SplitMix64;
 use crate::sim::offline::DropModel;
 
 /// Version tag of a case definition; part of its hash.
-pub const CASE_DEFINITION: &str = "touchdown-sweep-case/1";
+pub const CASE_DEFINITION: &str = "touchdown-sweep-case/2";
 
 /// Most cases a plan may expand to.
 pub const MAX_CASES: usize = 1_000_000;
@@ -88,6 +89,10 @@ enum Distribution {
     LogUniform,
 }
 
+fn one_angle() -> usize {
+    1
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlanFile {
@@ -97,6 +102,8 @@ struct PlanFile {
     model: DropModel,
     #[serde(default)]
     keep_mcap: bool,
+    #[serde(default = "one_angle")]
+    angles: usize,
     #[serde(default)]
     set: toml::Table,
     #[serde(default)]
@@ -230,6 +237,9 @@ pub struct Sweep {
     pub model: DropModel,
     /// Whether each case keeps its MCAP log.
     pub keep_mcap: bool,
+    /// The rotor angles at power loss each case drops at (its summary is their ensemble:
+    /// [`crate::sim::ensemble`]).
+    pub angles_deg: Vec<f64>,
     /// The axes, in plan order.
     pub axes: Vec<Axis>,
     /// Monte-Carlo samples per grid point (0: no random axes).
@@ -553,7 +563,7 @@ fn sample_random_axes(
 /// the random axes (the sample innermost), validated.
 fn expand_cases(
     plan: &Path,
-    model: DropModel,
+    drops: Drops,
     with_fixed: &toml::Value,
     axes: &[Axis],
     axis_paths: &[(ParamPath, String)],
@@ -622,7 +632,7 @@ fn expand_cases(
                 reason,
             }
         })?;
-        let hash = case_hash(model, &parameters, &config);
+        let hash = case_hash(drops, &parameters, &config);
         cases.push(Case {
             index,
             parameters,
@@ -774,13 +784,19 @@ impl Sweep {
             parse_toml(text, &Source::File(plan.to_path_buf())).map_err(SweepError::Parse)?;
         let name = plan_name(&file, plan)?;
         check_slurm(plan, &file.slurm)?;
+        let angles_deg = crate::sim::ensemble::angles_deg(file.angles)
+            .map_err(|e| invalid(plan, "angles", e.to_string()))?;
         let base = base_tree(&file, plan)?;
         let (with_fixed, mut paths) = fixed_settings(&file, plan, &base)?;
         let (mut axes, axis_paths, random) = parse_axes(&file, plan, &with_fixed, &mut paths)?;
         let samples = sample_random_axes(&file, plan, &mut axes, &random)?;
+        let drops = Drops {
+            model: file.model,
+            angles_deg: &angles_deg,
+        };
         let cases = expand_cases(
             plan,
-            file.model,
+            drops,
             &with_fixed,
             &axes,
             &axis_paths,
@@ -792,6 +808,7 @@ impl Sweep {
             plan: plan.to_path_buf(),
             model: file.model,
             keep_mcap: file.keep_mcap,
+            angles_deg,
             axes,
             samples,
             slurm: file.slurm,
@@ -809,10 +826,17 @@ impl Sweep {
     }
 }
 
-/// The hash of a case definition: FNV-1a 64 of the JSON of the definition tag, the model, the
-/// parameters and the resolved configuration.
-fn case_hash(
+/// What every case of a plan drops: the model and the rotor angles.
+#[derive(Debug, Clone, Copy)]
+struct Drops<'a> {
     model: DropModel,
+    angles_deg: &'a [f64],
+}
+
+/// The hash of a case definition: FNV-1a 64 of the JSON of the definition tag, the model, the
+/// angles, the parameters and the resolved configuration.
+fn case_hash(
+    drops: Drops,
     parameters: &[(String, serde_json::Value)],
     config: &MachineConfig,
 ) -> String {
@@ -820,12 +844,14 @@ fn case_hash(
     struct Definition<'a> {
         definition: &'a str,
         model: DropModel,
+        angles_deg: &'a [f64],
         parameters: &'a [(String, serde_json::Value)],
         config: &'a MachineConfig,
     }
     let json = serde_json::to_string(&Definition {
         definition: CASE_DEFINITION,
-        model,
+        model: drops.model,
+        angles_deg: drops.angles_deg,
         parameters,
         config,
     })

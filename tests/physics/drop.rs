@@ -179,6 +179,32 @@ fn lost_spin_energy_matches_dissipation() {
         "dissipation is never negative: {:?}",
         summary.dissipated_j
     );
+    // The summary's balance (issue 20, 5): the bearings' shares add up to the totals, and it
+    // closes as the one above.
+    let balance = summary.energy.as_ref().expect("an offline drop has its balance");
+    assert_eq!(balance.bearings.len(), 2);
+    let shares = |f: fn(&touchdown::sim::trace::BearingEnergy) -> f64| -> f64 {
+        balance.bearings.iter().map(f).sum()
+    };
+    for (k, share) in [
+        shares(|b| b.friction_heat_j),
+        shares(|b| b.contact_damping_j),
+        shares(|b| b.drag_heat_j),
+        shares(|b| b.damper_j),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let total = summary.dissipated_j[k];
+        assert!(
+            (share - total).abs() <= 1e-9 * total.abs().max(1.0),
+            "term {k}: shares {share} J, total {total} J"
+        );
+    }
+    assert!(
+        (balance.mechanical_lost_j - balance.dissipated_j - residual).abs() < 1e-6 * lost,
+        "{balance:?} against residual {residual} J"
+    );
 }
 
 /// The chosen step is converged: over the first impacts, peak contact force and penetration

@@ -8,7 +8,7 @@ use touchdown::model::rotor::Rotor;
 use touchdown::sim::drop::levitated_full_state;
 use touchdown::sim::offline::reduced_drop;
 use touchdown::sim::reduced::{Inputs, Options, Outputs, ReducedModel, State};
-use touchdown::sim::trace::EnergyTerms;
+use touchdown::sim::trace::{BearingEnergy, EnergyBalance, EnergyTerms};
 
 /// A drop's energy at its start and end, its end state, and its peak contact force and
 /// penetration.
@@ -86,6 +86,30 @@ fn assert_balance(support: SupportKind, duration_s: f64) {
         "residual {residual:.2} J: {text}"
     );
     assert!(run.state.dissipated_j.iter().all(|&w| w >= 0.0), "{text}");
+    // Each bearing's share (issue 20, 5): the shares add up to the totals, and the summary's
+    // balance is the one above.
+    for k in 0..4 {
+        let shares: f64 = run.state.bearings.iter().map(|b| b.energy_j[k]).sum();
+        let total = run.state.dissipated_j[k];
+        assert!(
+            (shares - total).abs() <= 1e-9 * total.abs().max(1.0),
+            "term {k}: shares {shares} J, total {total} J"
+        );
+    }
+    let balance = EnergyBalance::new(
+        &run.start,
+        &run.end,
+        run.state
+            .bearings
+            .iter()
+            .map(|b| BearingEnergy::from_terms(&b.energy_j))
+            .collect(),
+    );
+    assert!(
+        (balance.mechanical_lost_j - balance.dissipated_j - residual).abs() < 1e-6 * lost,
+        "{balance:?} against residual {residual} J"
+    );
+    assert!(balance.closure_error.abs() < 0.01 * lost / balance.mechanical_lost_j);
 }
 
 /// On the squirrel cage, 80 ms (the high-fidelity test's case).

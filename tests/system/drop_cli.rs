@@ -112,8 +112,9 @@ fn drop_rejects_bad_options_and_files() {
     assert!(out.stderr.contains("x.mcap"), "{}", out.stderr);
 }
 
-/// `touchdown study` runs its cases in parallel and reports a row per case, with the paper's
-/// comparison plots; short drops keep it quick.
+/// `touchdown study` runs its cases' drops at rotor angles over a turn in parallel and reports
+/// a row per case, each figure the median of the case's drops (issue 20: one drop cannot show a
+/// case's whirl), with the paper's comparison plots; short drops keep it quick.
 #[test]
 fn clearance_study_table_and_plots() {
     let dir = tempfile::tempdir().unwrap();
@@ -125,12 +126,15 @@ fn clearance_study_table_and_plots() {
         "2",
         "--duration-s",
         "0.012",
+        "--angles",
+        "2",
         "--out",
         out.to_str().unwrap(),
         "--json",
     ]);
     assert_eq!(res.code, 0, "{}", res.stderr);
     let v: serde_json::Value = serde_json::from_str(&res.stdout).unwrap();
+    assert_eq!(v["angles_deg"], serde_json::json!([0.0, 180.0]));
     let cases = v["cases"].as_array().unwrap();
     let labels: Vec<&str> = cases.iter().map(|c| c["label"].as_str().unwrap()).collect();
     assert_eq!(
@@ -155,6 +159,28 @@ fn clearance_study_table_and_plots() {
         }
         assert!(c["max_ball_temp_rise_c"].as_f64().unwrap() >= 0.0);
         assert!(std::path::Path::new(c["log"].as_str().unwrap()).is_file());
+        // The median of two drops is their mean, inside their range; the whirl is counted.
+        let drops = c["by_angle"].as_array().unwrap();
+        assert_eq!(drops.len(), 2, "{c}");
+        assert_eq!(c["drops"], 2, "{c}");
+        let whirling = drops.iter().filter(|d| d["backward_whirl"] == true).count();
+        assert_eq!(c["backward_whirl_drops"], whirling, "{c}");
+        assert_eq!(c["backward_whirl_fraction"], whirling as f64 / 2.0, "{c}");
+        for key in [
+            "max_contact_force_n",
+            "max_penetration_um",
+            "max_ball_temp_rise_c",
+        ] {
+            let each: Vec<f64> = drops.iter().map(|d| d[key].as_f64().unwrap()).collect();
+            let median = c[key].as_f64().unwrap();
+            assert!(
+                (median - 0.5 * (each[0] + each[1])).abs() <= 1e-9 * median.abs(),
+                "{key}: {c}"
+            );
+            let range = &c[&format!("{key}_range")];
+            assert_eq!(range[0].as_f64().unwrap(), each[0].min(each[1]), "{key}");
+            assert_eq!(range[1].as_f64().unwrap(), each[0].max(each[1]), "{key}");
+        }
     }
     // A smaller clearance is a stiffer, more damped support: the first impact penetrates less.
     let pen = |i: usize| cases[i]["max_penetration_um"].as_f64().unwrap();
@@ -167,6 +193,7 @@ fn clearance_study_table_and_plots() {
     for name in [
         "clearance-max-contact-force.png",
         "clearance-drops-to-failure.png",
+        "clearance-backward-whirl-fraction.png",
         "compare-orbit-A.png",
         "compare-ball-temperature-A.png",
     ] {

@@ -123,6 +123,103 @@ fn empty_axes_and_bad_values_are_clear_errors() {
     );
     let m = plan_error("base = \"paper\"\n").to_string();
     assert!(m.contains("no [[axes]]"), "{m}");
+    let m = plan_error(
+        "base = \"paper\"\nangles = 0\n[[axes]]\npath = \"sfd.fluid_inertia\"\nvalues = [true]\n",
+    )
+    .to_string();
+    assert_eq!(m, "/plans/p.toml: angles: must be 1 to 360, got 0");
+}
+
+/// A case of a plan with `angles = 3` drops at 0, 120 and 240 degrees (issue 20: the whirl is
+/// bistable in the rotor's angle at power loss): each drop's figures are what `touchdown drop
+/// --phase-deg` gives for the same case, and the summary and the CSV carry their medians, ranges
+/// and the whirl's fraction.
+#[test]
+fn a_sweep_case_summarizes_its_drops_over_angles() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = plan(
+        dir.path(),
+        "angles",
+        r#"
+base = "paper"
+model = "reduced"
+angles = 3
+[set]
+"drop.duration_s" = 0.05
+[[axes]]
+path = "drop.support"
+values = ["soft"]
+"#,
+    );
+    let out_dir = dir.path().join("out");
+    let out = run(&["sweep", "run", s(&p), "--out", s(&out_dir)]);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let record: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out_dir.join("cases/case-000000.json")).unwrap(),
+    )
+    .unwrap();
+    let summary = &record["summary"];
+    let by_angle = summary["by_angle"].as_array().unwrap();
+    let angles: Vec<f64> = by_angle
+        .iter()
+        .map(|d| d["angle_deg"].as_f64().unwrap())
+        .collect();
+    assert_eq!(angles, [0.0, 120.0, 240.0]);
+    let mut forces = Vec::new();
+    for d in by_angle {
+        let alone = run(&[
+            "drop",
+            "--model",
+            "reduced",
+            "--support",
+            "soft",
+            "--duration-s",
+            "0.05",
+            "--phase-deg",
+            &d["angle_deg"].to_string(),
+            "--json",
+            "--out",
+            s(&dir.path().join("alone.mcap")),
+        ]);
+        assert_eq!(alone.code, 0, "{}", alone.stderr);
+        let alone: serde_json::Value = serde_json::from_str(&alone.stdout).unwrap();
+        for key in [
+            "max_contact_force_n",
+            "max_penetration_um",
+            "whirl_ratio",
+            "backward_whirl",
+        ] {
+            assert_eq!(d[key], alone[key], "{key} at {}", d["angle_deg"]);
+        }
+        forces.push(d["max_contact_force_n"].as_f64().unwrap());
+    }
+    forces.sort_by(f64::total_cmp);
+    assert_eq!(summary["max_contact_force_n"].as_f64().unwrap(), forces[1]);
+    assert_eq!(
+        summary["max_contact_force_n_range"],
+        serde_json::json!([forces[0], forces[2]])
+    );
+    let whirling = by_angle
+        .iter()
+        .filter(|d| d["backward_whirl"] == true)
+        .count();
+    assert_eq!(summary["backward_whirl_drops"], whirling);
+    assert_eq!(summary["drops"], 3);
+    let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    let column = |name: &str| rows[0].iter().position(|c| *c == name).unwrap();
+    assert_eq!(
+        rows[1][column("backward_whirl_fraction")]
+            .parse::<f64>()
+            .unwrap(),
+        whirling as f64 / 3.0
+    );
+    assert_eq!(
+        rows[1][column("max_contact_force_n_max")]
+            .parse::<f64>()
+            .unwrap(),
+        forces[2]
+    );
 }
 
 /// Through the command line: exit code 2, the message on stderr, and nothing run or written.
@@ -391,16 +488,21 @@ values = [0.25, 0.45]
         )
         .unwrap();
         assert_eq!(record["outcome"], "complete", "{record}");
-        for key in [
-            "max_contact_force_n",
-            "max_penetration_um",
-            "first_contact_s",
-        ] {
+        // One angle a case: its medians are the logged drop's figures.
+        for key in ["max_contact_force_n", "max_penetration_um"] {
             assert_eq!(
                 read["summary"][key], record["summary"][key],
                 "case {case}: {key}"
             );
         }
+        let first_contact = read["summary"]["first_contact_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|t| t.as_f64())
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(record["summary"]["first_contact_s"], first_contact);
+        assert_eq!(record["summary"]["drops"], 1);
         forces.push(record["summary"]["max_contact_force_n"].as_f64().unwrap());
     }
     assert!(forces[0] > 1000.0 && forces[0] != forces[1], "{forces:?}");

@@ -44,7 +44,7 @@ use crate::model::rotor::{Dof, Rotor, dof};
 use crate::model::sfd::{FilmCoefficients, MAX_FILM_ECCENTRICITY, SfdError, SfdTable};
 use crate::model::thermal::{BALLS, HeatSources, LUMPS, ThermalNetwork};
 use crate::sim::drop::thermal_network;
-use crate::sim::trace::{DropSample, ENERGY_TERMS, EnergyTerms};
+use crate::sim::trace::{BEARING_ENERGY_TERMS, DropSample, ENERGY_TERMS, EnergyTerms};
 
 /// Bearings of each kind the reduced model has (the paper's machine: two of each).
 pub const BEARINGS: usize = 2;
@@ -712,6 +712,10 @@ impl ReducedModel {
             let drag_w = -held.drag_n_m[b] * 0.5 * (previous_rad_s + bs.inner_speed_rad_s);
             bs.heat_j[0] += (drag_w + rolling_power_w) * h;
             bs.heat_j[1] += friction_power_w * h;
+            bs.energy_j[0] += friction_power_w * h;
+            bs.energy_j[1] += damping_power_w * h;
+            bs.energy_j[2] += drag_w * h;
+            bs.energy_j[4] += mean(b, |f| f.whirl_power_w) * h;
             state.dissipated_j[0] += friction_power_w * h;
             state.dissipated_j[1] += damping_power_w * h;
             state.dissipated_j[2] += drag_w * h;
@@ -775,6 +779,7 @@ impl ReducedModel {
             flows[b] = Flows {
                 friction_n: friction,
                 friction_power_w: friction * slip,
+                whirl_power_w: -friction * c.tangential_m_s,
                 rolling_torque_n_m: balls.inner_torque_n_m,
                 damping_power_w: (c.normal_n - c.elastic_n) * c.rate_m_s
                     + balls.damping_power_w
@@ -911,8 +916,11 @@ impl ReducedModel {
         for (k, f) in film_force.iter_mut().enumerate() {
             *f -= damping[k][0] * v_new[0] + damping[k][1] * v_new[1];
         }
+        let film_w = -(film_force[0] * v_new[0] + film_force[1] * v_new[1]);
+        bs.energy_j[1] += housing_damping_w * h;
+        bs.energy_j[3] += film_w * h;
         state.dissipated_j[1] += housing_damping_w * h;
-        state.dissipated_j[3] -= (film_force[0] * v_new[0] + film_force[1] * v_new[1]) * h;
+        state.dissipated_j[3] += film_w * h;
         film_force
     }
 }
@@ -957,6 +965,8 @@ struct BallSetForce {
 struct Flows {
     friction_n: f64,
     friction_power_w: f64,
+    /// The friction's power on the journal's motion relative to the race.
+    whirl_power_w: f64,
     rolling_torque_n_m: f64,
     /// Contact damping: line contact, ball set radial and rolling.
     damping_power_w: f64,

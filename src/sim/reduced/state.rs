@@ -54,6 +54,9 @@ pub struct BearingState {
     pub temperatures_c: [f64; LUMPS],
     /// Heat (drag, sliding) into the network since its last update.
     pub heat_j: [f64; 2],
+    /// This bearing's energy so far, in [`BEARING_ENERGY_TERMS`] order (friction, contact
+    /// damping, drag, damper film, the whirl's drive).
+    pub energy_j: [f64; BEARING_ENERGY_TERMS],
 }
 
 /// The reduced model's whole state.
