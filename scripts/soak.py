@@ -181,13 +181,16 @@ def main():
     # emulator's, as the verdict says of its timed checks, and is counted apart.
     spans = r.get("real_time", {}).get("spans", [])
 
-    def lost_real_time_at(t, before_s=0.0, after_s=0.0):
-        return any(s["from_s"] - before_s <= t <= s["to_s"] + after_s for s in spans)
+    def stalled_before(t):
+        # The controller's clock runs ahead of simulated time by the lateness the emulator
+        # carries: a watchdog trips up to its timeout plus that lateness after a span's end.
+        return any(s["from_s"] <= t <= s["to_s"] + FEEDBACK_TIMEOUT_S + s["max_lateness_us"] * 1e-6
+                   for s in spans)
     # (On vcan the controller runs on its own clock, which the guest's simulated time does not
     # follow: there nothing is counted apart.)
     stalled = [d for d in cdrops if in_process and d["cause"] == "feedback_lost"
                and d.get("detected_s") is not None
-               and lost_real_time_at(d["detected_s"], after_s=FEEDBACK_TIMEOUT_S)]
+               and stalled_before(d["detected_s"])]
     cdrops = [d for d in cdrops if d not in stalled]
     check("cycles", len(drops) == a.cycles and r["sim_time_s"] >= a.cycles * 1.0 - 1e-6,
           f"{len(drops)} drops in {r['sim_time_s']:.3f} s simulated")
