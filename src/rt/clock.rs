@@ -46,48 +46,56 @@ impl Clock for MonotonicClock {
     }
 }
 
-/// A clock that reads `jump_ns` late from the moment `inner` reaches `at_ns`, as a machine that
-/// stalled looks to a loop: the steps from there wake late and catch up. A test hook
-/// (`[test_hooks] clock_jump`), so that lost real time can be injected into any run.
+/// A clock that reads `jump_ns` late from `at_ns` after its first reading (the loop's start, so
+/// that the jump lands at that simulated time whatever the set-up before the loop took), as a
+/// machine that stalled looks to a loop: the steps from there wake late and catch up. A test
+/// hook (`[test_hooks] clock_jump`), so that lost real time can be injected into any run.
 #[derive(Debug, Clone)]
 pub struct JumpingClock<C> {
     inner: C,
     at_ns: u64,
     jump_ns: u64,
+    /// The inner clock's first reading.
+    start_ns: std::cell::Cell<Option<u64>>,
 }
 
 impl<C: Clock> JumpingClock<C> {
-    /// `inner`, jumping forward by `jump_ns` at `at_ns`.
+    /// `inner`, jumping forward by `jump_ns` at `at_ns` after its first reading.
     pub fn new(inner: C, at_ns: u64, jump_ns: u64) -> Self {
         Self {
             inner,
             at_ns,
             jump_ns,
+            start_ns: std::cell::Cell::new(None),
         }
     }
 
-    fn offset_ns(&self, inner_ns: u64) -> u64 {
-        if inner_ns >= self.at_ns {
-            self.jump_ns
-        } else {
-            0
-        }
+    /// The inner clock's time of the jump.
+    fn jump_at_ns(&self, inner_ns: u64) -> u64 {
+        let start = self.start_ns.get().unwrap_or(inner_ns);
+        self.start_ns.set(Some(start));
+        start.saturating_add(self.at_ns)
     }
 }
 
 impl<C: Clock> Clock for JumpingClock<C> {
     fn now_ns(&self) -> u64 {
         let t = self.inner.now_ns();
-        t.saturating_add(self.offset_ns(t))
+        if t >= self.jump_at_ns(t) {
+            t.saturating_add(self.jump_ns)
+        } else {
+            t
+        }
     }
 
     fn wait_until_ns(&mut self, deadline_ns: u64) {
         // A deadline before the jump waits on the inner clock as it is; one after it, less the
         // jump (the inner clock has that much less to go).
-        let inner_deadline = if deadline_ns >= self.at_ns.saturating_add(self.jump_ns) {
+        let at = self.jump_at_ns(self.inner.now_ns());
+        let inner_deadline = if deadline_ns >= at.saturating_add(self.jump_ns) {
             deadline_ns - self.jump_ns
         } else {
-            deadline_ns.min(self.at_ns)
+            deadline_ns.min(at)
         };
         self.inner.wait_until_ns(inner_deadline);
     }
@@ -120,5 +128,30 @@ impl Clock for VirtualClock {
 
     fn wait_until_ns(&mut self, deadline_ns: u64) {
         self.now_ns = self.now_ns.max(deadline_ns);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The jump lands `at_ns` after the first reading, not after the inner clock's epoch: a
+    /// loop that starts 1 ms after its clock was made sees it at the time it asked for.
+    #[test]
+    fn the_jump_counts_from_the_first_reading() {
+        let mut inner = VirtualClock::new();
+        inner.advance_ns(1_000_000);
+        let mut clock = JumpingClock::new(inner, 2_000_000, 10_000_000);
+        assert_eq!(clock.now_ns(), 1_000_000);
+        clock.wait_until_ns(2_500_000);
+        assert_eq!(clock.now_ns(), 2_500_000, "before the jump");
+        clock.wait_until_ns(3_000_000);
+        assert_eq!(clock.now_ns(), 13_000_000, "reads 10 ms late from 3 ms on");
+        clock.wait_until_ns(14_000_000);
+        assert_eq!(
+            clock.now_ns(),
+            14_000_000,
+            "a deadline past the jump waits 1 ms"
+        );
     }
 }
