@@ -241,7 +241,10 @@ mod tests {
         let e = Ensemble::of(drops.iter());
         assert_eq!(e.median.max_contact_force_n, 25_000.0);
         assert_eq!(e.median.max_ball_temp_rise_c, 25.0);
-        assert_eq!(e.median.window_max_contact_force_n, [25_000.0, 12_500.0, 6_250.0]);
+        assert_eq!(
+            e.median.window_max_contact_force_n,
+            [25_000.0, 12_500.0, 6_250.0]
+        );
         assert_eq!(e.max_contact_force_n_range, [10_000.0, 50_000.0]);
         assert_eq!(e.max_penetration_um_range, [100.0, 500.0]);
         assert_eq!(e.max_ball_temp_rise_c_range, [10.0, 50.0]);

@@ -68,9 +68,8 @@ pub struct EnergyBalance {
 impl EnergyBalance {
     /// The balance between the energies `start` and `end` with the bearings' shares.
     pub fn new(start: &EnergyTerms, end: &EnergyTerms, bearings: Vec<BearingEnergy>) -> Self {
-        let total = |e: &EnergyTerms| {
-            e.rotor_spin_j + e.inner_spin_j + e.lateral_kinetic_j + e.potential_j
-        };
+        let total =
+            |e: &EnergyTerms| e.rotor_spin_j + e.inner_spin_j + e.lateral_kinetic_j + e.potential_j;
         let mechanical_lost_j = total(start) - total(end);
         let dissipated_j = bearings.iter().map(BearingEnergy::dissipated_j).sum();
         Self {

@@ -181,7 +181,10 @@ fn lost_spin_energy_matches_dissipation() {
     );
     // The summary's balance (issue 20, 5): the bearings' shares add up to the totals, and it
     // closes as the one above.
-    let balance = summary.energy.as_ref().expect("an offline drop has its balance");
+    let balance = summary
+        .energy
+        .as_ref()
+        .expect("an offline drop has its balance");
     assert_eq!(balance.bearings.len(), 2);
     let shares = |f: fn(&touchdown::sim::trace::BearingEnergy) -> f64| -> f64 {
         balance.bearings.iter().map(f).sum()
