@@ -23,7 +23,8 @@ fn path_str(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
-/// A real-time run of 0.5 s with the in-process reference controller on the loopback bus.
+/// A real-time run of 0.5 s with the in-process reference controller on the loopback bus; its
+/// scenario's verdict is not what is tested here.
 fn real_run(dir: &Path) -> PathBuf {
     let out = dir.join("run.mcap");
     let o = Command::new(BIN)
@@ -31,8 +32,10 @@ fn real_run(dir: &Path) -> PathBuf {
         .arg(&out)
         .output()
         .expect("run emulate");
+    // INCONCLUSIVE (3) when the VM stalled the emulator around the power loss (2.54 ms late
+    // once in CI): the log, which is what is exported, is whole either way.
     assert!(
-        o.status.success(),
+        matches!(o.status.code(), Some(0 | 3)),
         "emulate failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
