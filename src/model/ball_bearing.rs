@@ -648,6 +648,23 @@ pub struct BallSetSample {
 }
 
 impl BallSetTable {
+    /// The spacing of the table's points.
+    pub fn step_m(&self) -> f64 {
+        self.step_m
+    }
+
+    /// The table's points, each [radial load, rolling damping, radial damping, axial load].
+    pub fn points(&self) -> impl Iterator<Item = [f64; 4]> + '_ {
+        (0..self.force_n.len()).map(|k| {
+            [
+                self.force_n[k],
+                self.rolling_damping_n_m_s[k],
+                self.radial_damping_n_s_m[k],
+                self.axial_n[k],
+            ]
+        })
+    }
+
     /// Every quantity at a radial displacement, the interval found once (the real-time
     /// model's lookup). Allocation-free.
     pub fn sample(&self, deflection_m: f64) -> BallSetSample {

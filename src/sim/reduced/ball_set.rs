@@ -11,35 +11,63 @@ use super::*;
 pub struct BallSetRows {
     speed_step_rad_s: f64,
     rows: Vec<BallSetTable>,
+    /// The rows' points interleaved, row after row, for the lookup inside the tables: each
+    /// [radial load, rolling damping, radial damping, axial load] (the rows share a spacing).
+    grid: Vec<[f64; 4]>,
+    points: usize,
+    deflection_step_m: f64,
 }
 
 impl BallSetRows {
     /// Tables up to 200 µm at `rows` speeds from 0 to `max_speed_rad_s` (held beyond).
     pub fn new(bearing: &BallBearing, max_speed_rad_s: f64, rows: usize) -> Self {
+        const POINTS: usize = 101;
         let rows = rows.max(2);
         let speed_step_rad_s = max_speed_rad_s / (rows - 1) as f64;
-        let rows = (0..rows)
-            .map(|k| bearing.ball_set_table(200e-6, 101, 2, k as f64 * speed_step_rad_s))
+        let rows: Vec<BallSetTable> = (0..rows)
+            .map(|k| bearing.ball_set_table(200e-6, POINTS, 2, k as f64 * speed_step_rad_s))
             .collect();
         Self {
             speed_step_rad_s,
+            grid: rows.iter().flat_map(BallSetTable::points).collect(),
+            points: POINTS,
+            deflection_step_m: rows[0].step_m(),
             rows,
         }
     }
 
     /// The ball set at offset `deflection_m` with the inner race at `inner_speed_rad_s`; the load
     /// never negative (where the balls' centrifugal wedging leaves the table below zero near no
-    /// offset, the races carry nothing, and nothing stiffens them).
+    /// offset, the races carry nothing, and nothing stiffens them). Inside the tables, the same
+    /// interpolation as [`BallSetTable::sample`] on both rows, from the interleaved grid.
     pub fn at(&self, deflection_m: f64, inner_speed_rad_s: f64) -> BallSetSample {
         let last = self.rows.len() - 1;
         let x = (inner_speed_rad_s.abs() / self.speed_step_rad_s).min(last as f64);
         let k = (x as usize).min(last - 1);
         let f = x - k as f64;
-        let (a, b) = (
-            self.rows[k].sample(deflection_m),
-            self.rows[k + 1].sample(deflection_m),
-        );
         let mix = |p: f64, q: f64| p + (q - p) * f;
+        let d = deflection_m.max(0.0) / self.deflection_step_m;
+        let (a, b) = if deflection_m > 0.0 && d < (self.points - 1) as f64 {
+            let j = d as usize;
+            let g = d - j as f64;
+            let at = |row: usize| {
+                let p = &self.grid[row * self.points + j..row * self.points + j + 2];
+                let lerp = |q: usize| p[0][q] * (1.0 - g) + p[1][q] * g;
+                BallSetSample {
+                    force_n: lerp(0),
+                    stiffness_n_m: (p[1][0] - p[0][0]) / self.deflection_step_m,
+                    radial_damping_n_s_m: lerp(2),
+                    rolling_damping_n_m_s: lerp(1),
+                    axial_n: lerp(3),
+                }
+            };
+            (at(k), at(k + 1))
+        } else {
+            (
+                self.rows[k].sample(deflection_m),
+                self.rows[k + 1].sample(deflection_m),
+            )
+        };
         let force_n = mix(a.force_n, b.force_n);
         BallSetSample {
             force_n: force_n.max(0.0),
@@ -69,7 +97,7 @@ impl ReducedModel {
         inner_speed_rad_s: f64,
     ) -> BallSetForce {
         let d = [i[0] - o[0], i[1] - o[1]];
-        let r = d[0].hypot(d[1]);
+        let r = length(d);
         if r == 0.0 {
             return BallSetForce {
                 axial_n: self.balls.at(0.0, inner_speed_rad_s).axial_n,

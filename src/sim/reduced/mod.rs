@@ -38,7 +38,7 @@ use crate::config::AmbParams;
 use crate::config::{MachineConfig, SupportKind};
 use crate::model::amb::{AxisInput, AxisState, Bus};
 use crate::model::ball_bearing::{BallBearing, BallSetSample, BallSetTable, DragTorque};
-use crate::model::contact::{LINE_EXPONENT, Stribeck, hertz_force_n, line_contact_stiffness};
+use crate::model::contact::{LINE_EXPONENT, Stribeck, line_contact_stiffness};
 use crate::model::rotor::reduced::{ReducedRotor, ReductionError};
 use crate::model::rotor::{Dof, Rotor, dof};
 use crate::model::sfd::{FilmCoefficients, MAX_FILM_ECCENTRICITY, SfdError, SfdTable};
@@ -97,9 +97,10 @@ struct Held {
 /// The assembled reduced model.
 pub struct ReducedModel {
     n: usize,
-    /// Column-major n × 3n [−M⁻¹K | −M⁻¹G | M⁻¹], applied to w = [p; Ω ṗ; f] (f the generalized
-    /// forces of contacts, magnetic bearings and unbalance) column by column, so the inner loop
-    /// runs over independent rows and vectorizes.
+    /// Column-major n × (2n + 8 + 2u) [−M⁻¹K | −M⁻¹G | M⁻¹ at the journals and the magnetic
+    /// bearings | M⁻¹Tᵀe_x, M⁻¹Tᵀe_y of each unbalance], applied to w = [p; Ω ṗ; the forces at
+    /// the journals and magnetic bearings; each unbalance's force] column by column, so the
+    /// inner loop runs over independent rows and vectorizes.
     system: Vec<f64>,
     reduced_stiffness: DMatrix<f64>,
     gravity_accel: DVector<f64>,
@@ -152,11 +153,12 @@ pub struct ReducedModel {
     flows: [[Flows; BEARINGS]; 4],
 }
 
-/// One unbalance: its generalized force directions Tᵀe_x, Tᵀe_y, magnitude and phase.
+/// Coordinates that forces act on: each journal's and each magnetic bearing's x and y.
+const FORCED: usize = 4 * BEARINGS;
+
+/// One unbalance: magnitude and phase (its directions are columns of the system).
 #[derive(Debug, Clone)]
 struct Unbalance {
-    force_x: Vec<f64>,
-    force_y: Vec<f64>,
     magnitude_kg_m: f64,
     cos_phase: f64,
     sin_phase: f64,
@@ -435,8 +437,9 @@ impl ReducedModel {
             );
         }
         out.bearings = [BearingOutput::default(); BEARINGS];
+        let mut line = None;
         for _ in 0..substeps {
-            self.substep(state, &mut held, h, out);
+            line = Some(self.substep(state, &mut held, h, line, out));
         }
         out.substeps = substeps;
         state.spin_angle_rad = state.spin_angle_rad.rem_euclid(std::f64::consts::TAU);
@@ -466,7 +469,7 @@ impl ReducedModel {
         for (b, o) in out.bearings.iter_mut().enumerate() {
             let j = self.journal_xy_m(state, b);
             o.journal_xy_m = j;
-            o.penetration_m = j[0].hypot(j[1]) - self.clearance_m;
+            o.penetration_m = length(j) - self.clearance_m;
         }
         self.check_state(state)
     }
@@ -478,7 +481,7 @@ impl ReducedModel {
         let mut deepest = (0, f64::NEG_INFINITY);
         for b in 0..BEARINGS {
             let j = self.journal_xy_m(state, b);
-            let penetration_m = j[0].hypot(j[1]) - self.clearance_m;
+            let penetration_m = length(j) - self.clearance_m;
             if penetration_m > deepest.1 {
                 deepest = (b, penetration_m);
             }
@@ -571,11 +574,11 @@ impl ReducedModel {
             state.rotor[self.n + st.ix] - i.inner_v_m_s[0],
             state.rotor[self.n + st.iy] - i.inner_v_m_s[1],
         ];
-        let r = d[0].hypot(d[1]);
+        let r = length(d);
         let rate = if r > 0.0 {
             (d[0] * v[0] + d[1] * v[1]) / r
         } else {
-            v[0].hypot(v[1])
+            length(v)
         };
         (r - self.clearance_m, rate)
     }
@@ -584,7 +587,7 @@ impl ReducedModel {
     /// velocity, with its Hunt–Crossley damping.
     fn line_contact(&self, j: [f64; 2], vj: [f64; 2], i: [f64; 2], vi: [f64; 2]) -> LineContact {
         let d = [j[0] - i[0], j[1] - i[1]];
-        let r = d[0].hypot(d[1]);
+        let r = length(d);
         let penetration_m = r - self.clearance_m;
         if penetration_m <= 0.0 || r == 0.0 {
             return LineContact::default();
@@ -592,15 +595,10 @@ impl ReducedModel {
         let nrm = [d[0] / r, d[1] / r];
         let v = [vj[0] - vi[0], vj[1] - vi[1]];
         let rate_m_s = nrm[0] * v[0] + nrm[1] * v[1];
+        // Eq. 36 with the damping of eq. 23 (`hertz_force_n`), the power taken once.
         let elastic_n = self.line_stiffness * penetration_m.powf(LINE_EXPONENT);
         LineContact {
-            normal_n: hertz_force_n(
-                self.line_stiffness,
-                LINE_EXPONENT,
-                penetration_m,
-                rate_m_s,
-                self.damping_s_m,
-            ),
+            normal_n: (elastic_n * (1.0 + 1.5 * self.damping_s_m * rate_m_s)).max(0.0),
             elastic_n,
             nrm,
             rate_m_s,
@@ -608,36 +606,55 @@ impl ReducedModel {
         }
     }
 
-    fn substep(&mut self, state: &mut State, held: &mut Held, h: f64, out: &mut Outputs) {
+    /// One substep; `line`, where given, holds the line contacts at its start (the previous
+    /// substep's last, which the outer races' advance leaves as they were). Returns those at its
+    /// end.
+    fn substep(
+        &mut self,
+        state: &mut State,
+        held: &mut Held,
+        h: f64,
+        line: Option<[LineContact; BEARINGS]>,
+        out: &mut Outputs,
+    ) -> [LineContact; BEARINGS] {
         let n = self.n;
         let base = 2 * n + 2;
         for b in 0..BEARINGS {
             held.outer_xy_m[b] = state.bearings[b].outer_xy_m;
             held.outer_v_m_s[b] = state.bearings[b].outer_v_m_s;
         }
-        // Friction coefficient of the substep, implicit in the slip (see the module
-        // documentation); the Stribeck law's at the slip where the contact is still open.
-        for b in 0..BEARINGS {
+        // The contacts at the substep's start: for the friction and RK4's first stage.
+        let start: [(LineContact, BallSetForce); BEARINGS] = std::array::from_fn(|b| {
             let st = &self.stations[b];
             let bs = &state.bearings[b];
             let j = [state.rotor[st.ix], state.rotor[st.iy]];
             let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-            let omega_i = bs.inner_speed_rad_s;
+            (
+                match line {
+                    Some(given) => given[b],
+                    None => self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s),
+                },
+                self.ball_set(
+                    bs.inner_xy_m,
+                    bs.inner_v_m_s,
+                    bs.outer_xy_m,
+                    bs.outer_v_m_s,
+                    bs.inner_speed_rad_s,
+                ),
+            )
+        });
+        // Friction coefficient of the substep, implicit in the slip (see the module
+        // documentation); the Stribeck law's at the slip where the contact is still open.
+        for (b, (c, balls)) in start.iter().enumerate() {
+            let st = &self.stations[b];
+            let omega_i = state.bearings[b].inner_speed_rad_s;
             held.inner_speed_rad_s[b] = omega_i;
-            let c = self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s);
             let slip = c.tangential_m_s + state.spin_speed_rad_s * self.journal_radius_m
                 - omega_i * self.bore_radius_m;
             if c.normal_n <= 0.0 {
                 held.friction_coefficient[b] = self.friction.coefficient(slip);
                 continue;
             }
-            let balls = self.ball_set(
-                bs.inner_xy_m,
-                bs.inner_v_m_s,
-                bs.outer_xy_m,
-                bs.outer_v_m_s,
-                omega_i,
-            );
             let t = [-c.nrm[1], c.nrm[0]];
             let mb = &st.minv_block;
             let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
@@ -672,7 +689,8 @@ impl ReducedModel {
         self.stage.copy_from_slice(&self.y0);
         for s in 0..4 {
             let mut k = std::mem::take(&mut self.k[s]);
-            self.flows[s] = self.rotor_derivative(held, stage_time[s], &mut k);
+            let contacts = if s == 0 { Some(&start) } else { None };
+            self.flows[s] = self.rotor_derivative(held, stage_time[s], contacts, &mut k);
             if s < 3 {
                 for ((stage, y0), ki) in self.stage.iter_mut().zip(&self.y0).zip(&k) {
                     *stage = y0 + weights[s] * h * ki;
@@ -681,8 +699,8 @@ impl ReducedModel {
             self.k[s] = k;
         }
         let [k1, k2, k3, k4] = &self.k;
-        for (i, y) in self.y0.iter_mut().enumerate() {
-            *y += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        for ((((y, a), b), c), d) in self.y0.iter_mut().zip(k1).zip(k2).zip(k3).zip(k4) {
+            *y += h / 6.0 * (a + 2.0 * b + 2.0 * c + d);
         }
         state.rotor.copy_from_slice(&self.y0[..2 * n]);
         state.spin_angle_rad = self.y0[2 * n];
@@ -721,13 +739,14 @@ impl ReducedModel {
             state.dissipated_j[2] += drag_w * h;
         }
         // The outer races (linearly implicit) against the new inner races.
-        for b in 0..BEARINGS {
+        let mut end = [LineContact::default(); BEARINGS];
+        for (b, c) in end.iter_mut().enumerate() {
             let sfd = self.advance_outer(state, b, h);
             let st = &self.stations[b];
             let bs = &state.bearings[b];
             let j = [state.rotor[st.ix], state.rotor[st.iy]];
             let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-            let c = self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s);
+            *c = self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s);
             let o = &mut out.bearings[b];
             o.contact_force_n = c.normal_n;
             o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
@@ -740,12 +759,20 @@ impl ReducedModel {
                 bs.inner_xy_m[1] - bs.outer_xy_m[1],
             ];
         }
+        end
     }
 
     /// d/dt of [p, ṗ, θ, Ω, then each inner race's x, y, ẋ, ẏ] at `self.stage`, `tau_s` into
     /// the substep (the outer races moving on at their velocity from its start); the flows of
-    /// each bearing at that stage.
-    fn rotor_derivative(&mut self, held: &Held, tau_s: f64, dy: &mut [f64]) -> [Flows; BEARINGS] {
+    /// each bearing at that stage. `contacts`, where given, are the stage's contacts, already
+    /// evaluated.
+    fn rotor_derivative(
+        &mut self,
+        held: &Held,
+        tau_s: f64,
+        contacts: Option<&[(LineContact, BallSetForce); BEARINGS]>,
+        dy: &mut [f64],
+    ) -> [Flows; BEARINGS] {
         let n = self.n;
         let base = 2 * n + 2;
         let omega = self.stage[2 * n + 1];
@@ -759,7 +786,17 @@ impl ReducedModel {
             let (i, vi) = ([y[s], y[s + 1]], [y[s + 2], y[s + 3]]);
             let (o, vo) = (held.outer_xy_m[b], held.outer_v_m_s[b]);
             let omega_i = held.inner_speed_rad_s[b];
-            let c = self.line_contact([y[st.ix], y[st.iy]], [y[n + st.ix], y[n + st.iy]], i, vi);
+            let (c, balls) = match contacts {
+                Some(given) => given[b],
+                None => {
+                    let j = ([y[st.ix], y[st.iy]], [y[n + st.ix], y[n + st.iy]]);
+                    let moved = [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]];
+                    (
+                        self.line_contact(j.0, j.1, i, vi),
+                        self.ball_set(i, vi, moved, vo, omega_i),
+                    )
+                }
+            };
             let friction = held.friction_coefficient[b] * c.normal_n;
             let t = [-c.nrm[1], c.nrm[0]];
             *journal_n = [
@@ -767,8 +804,6 @@ impl ReducedModel {
                 -c.normal_n * c.nrm[1] - friction * t[1],
             ];
             torque -= self.journal_radius_m * friction;
-            let moved = [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]];
-            let balls = self.ball_set(i, vi, moved, vo, omega_i);
             dy[s] = vi[0];
             dy[s + 1] = vi[1];
             dy[s + 2] = (balls.on_inner_n[0] - journal_n[0]) / self.inner_mass_kg;
@@ -793,37 +828,29 @@ impl ReducedModel {
         for i in 0..n {
             w[n + i] = omega * y[n + i];
         }
-        w[2 * n..].fill(0.0);
-        for (st, f) in self.stations.iter().zip(on_journal) {
-            w[2 * n + st.ix] += f[0];
-            w[2 * n + st.iy] += f[1];
+        let forces = 2 * n;
+        for (b, f) in on_journal.iter().enumerate() {
+            w[forces + 2 * b..forces + 2 * b + 2].copy_from_slice(f);
         }
-        for a in 0..BEARINGS {
-            for axis in 0..2 {
-                w[2 * n + self.amb_dofs[a][axis]] += held.amb_force_n[a][axis];
-            }
+        for (a, f) in held.amb_force_n.iter().enumerate() {
+            w[forces + 2 * (BEARINGS + a)..forces + 2 * (BEARINGS + a) + 2].copy_from_slice(f);
         }
         let spin_accel = torque / self.polar_inertia_kg_m2;
         let (sin_t, cos_t) = y[2 * n].sin_cos();
-        for u in &self.unbalances {
+        for (u, f) in self
+            .unbalances
+            .iter()
+            .zip(w[forces + FORCED..].chunks_exact_mut(2))
+        {
             let s = sin_t * u.cos_phase + cos_t * u.sin_phase;
             let c = cos_t * u.cos_phase - sin_t * u.sin_phase;
-            let fx = u.magnitude_kg_m * (omega * omega * c - spin_accel * s);
-            let fy = u.magnitude_kg_m * (omega * omega * s + spin_accel * c);
-            for i in 0..n {
-                w[2 * n + i] += fx * u.force_x[i] + fy * u.force_y[i];
-            }
+            f[0] = u.magnitude_kg_m * (omega * omega * c - spin_accel * s);
+            f[1] = u.magnitude_kg_m * (omega * omega * s + spin_accel * c);
         }
         dy[..n].copy_from_slice(&y[n..2 * n]);
         let acc = &mut dy[n..2 * n];
         acc.copy_from_slice(self.gravity_accel.as_slice());
-        for (column, &wj) in self.system.chunks_exact(n).zip(w.iter()) {
-            if wj != 0.0 {
-                for (a, c) in acc.iter_mut().zip(column) {
-                    *a += c * wj;
-                }
-            }
-        }
+        add_product(acc, &self.system, w);
         dy[2 * n] = omega;
         dy[2 * n + 1] = spin_accel;
         flows
@@ -859,7 +886,7 @@ impl ReducedModel {
         let mut film_force = [0.0; 2];
         let mut housing_damping_w = 0.0;
         if let Some(table) = &self.film {
-            let r = x[0].hypot(x[1]);
+            let r = length(x);
             let limit = MAX_FILM_ECCENTRICITY * self.sfd_clearance_m;
             let scale = if r > limit { limit / r } else { 1.0 };
             let coefficients = table
@@ -973,6 +1000,41 @@ struct Flows {
     rolling_power_w: f64,
 }
 
+/// acc += A w for A column-major with acc.len() rows, four rows at a time so that their sums
+/// stay in registers over the columns.
+fn add_product(acc: &mut [f64], a: &[f64], w: &[f64]) {
+    let rows = acc.len();
+    let mut block = acc.chunks_exact_mut(4);
+    let mut first = 0;
+    for out in &mut block {
+        let mut sum = [0.0; 4];
+        for (column, &wj) in a.chunks_exact(rows).zip(w) {
+            let c = &column[first..first + 4];
+            for q in 0..4 {
+                sum[q] += c[q] * wj;
+            }
+        }
+        for (o, s) in out.iter_mut().zip(sum) {
+            *o += s;
+        }
+        first += 4;
+    }
+    for (k, o) in block.into_remainder().iter_mut().enumerate() {
+        let row = first + k;
+        *o += a
+            .chunks_exact(rows)
+            .zip(w)
+            .map(|(c, wj)| c[row] * wj)
+            .sum::<f64>();
+    }
+}
+
+/// |v|. Lengths here are of micrometres to metres and speeds of metres a second, far from where
+/// `hypot`'s rescaling matters (beyond 1e±150), and the plain square root costs a fraction of it.
+fn length(v: [f64; 2]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1]).sqrt()
+}
+
 /// Adds the stiffness of a central force f(r) along n: k_r n nᵀ + (f/r)(I − n nᵀ).
 fn add_radial_stiffness(stiff: &mut [[f64; 2]; 2], nrm: [f64; 2], radial: f64, tangential: f64) {
     for i in 0..2 {
@@ -980,6 +1042,30 @@ fn add_radial_stiffness(stiff: &mut [[f64; 2]; 2], nrm: [f64; 2], radial: f64, t
             let nn = nrm[i] * nrm[k];
             let id = if i == k { 1.0 } else { 0.0 };
             stiff[i][k] += radial * nn + tangential.max(0.0) * (id - nn);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blocked product equals nalgebra's, for row counts with and without a remainder.
+    #[test]
+    fn add_product_is_the_matrix_product() {
+        for (rows, columns) in [(12, 34), (7, 5), (3, 4), (8, 1)] {
+            let a = DMatrix::from_fn(rows, columns, |i, j| ((i * 7 + j * 3) % 11) as f64 - 4.5);
+            let w = DVector::from_fn(columns, |j, _| 0.25 * j as f64 - 1.0);
+            let start = DVector::from_fn(rows, |i, _| i as f64);
+            let mut acc = start.as_slice().to_vec();
+            add_product(&mut acc, a.as_slice(), w.as_slice());
+            let expected = &start + &a * &w;
+            for (got, want) in acc.iter().zip(expected.iter()) {
+                assert!(
+                    (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                    "{rows}x{columns}"
+                );
+            }
         }
     }
 }

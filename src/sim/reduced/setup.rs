@@ -37,15 +37,12 @@ impl ReducedModel {
             .inverse();
         let minv_k = &minv * &red.stiffness;
         let minv_g = &minv * &red.gyroscopic;
-        let mut system = Vec::with_capacity(3 * n * n);
+        let mut system = Vec::with_capacity((2 * n + FORCED + 2 * rotor.unbalances.len()) * n);
         for j in 0..n {
             system.extend((0..n).map(|i| -minv_k[(i, j)]));
         }
         for j in 0..n {
             system.extend((0..n).map(|i| -minv_g[(i, j)]));
-        }
-        for j in 0..n {
-            system.extend((0..n).map(|i| minv[(i, j)]));
         }
         let station = |k: usize| {
             let (ix, iy) = (red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y));
@@ -59,19 +56,29 @@ impl ReducedModel {
             }
         };
         let amb_dofs = [2, 3].map(|k| [red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y)]);
+        // M⁻¹'s columns of the coordinates that forces act on: the journals', then the
+        // magnetic bearings' (the order of `forced_force_n`).
+        for k in 0..2 * BEARINGS {
+            for d in [Dof::X, Dof::Y] {
+                let j = red.boundary_dof(k, d);
+                system.extend((0..n).map(|i| minv[(i, j)]));
+            }
+        }
+        // Each unbalance's acceleration per newton along x and y, M⁻¹ Tᵀ e.
         let tt = red.transform.transpose();
+        for u in &rotor.unbalances {
+            for d in [Dof::X, Dof::Y] {
+                system.extend((&minv * tt.column(dof(u.node, d))).iter().copied());
+            }
+        }
+        let columns = system.len() / n;
         let unbalances = rotor
             .unbalances
             .iter()
-            .map(|u| {
-                let col = |d: Dof| tt.column(dof(u.node, d)).iter().copied().collect();
-                Unbalance {
-                    force_x: col(Dof::X),
-                    force_y: col(Dof::Y),
-                    magnitude_kg_m: u.magnitude_kg_m,
-                    cos_phase: u.phase_rad.cos(),
-                    sin_phase: u.phase_rad.sin(),
-                }
+            .map(|u| Unbalance {
+                magnitude_kg_m: u.magnitude_kg_m,
+                cos_phase: u.phase_rad.cos(),
+                sin_phase: u.phase_rad.sin(),
             })
             .collect();
         let bearing = BallBearing::from_config(ab);
@@ -162,7 +169,7 @@ impl ReducedModel {
             y0: vec![0.0; state_len],
             k: std::array::from_fn(|_| vec![0.0; state_len]),
             stage: vec![0.0; state_len],
-            w: vec![0.0; 3 * n],
+            w: vec![0.0; columns],
             flows: [[Flows::default(); BEARINGS]; 4],
         })
     }
