@@ -217,3 +217,68 @@ fn median(mut values: Vec<f64>) -> f64 {
         values[mid]
     }
 }
+
+/// The inner race's spin-up is its angular momentum over the friction torque (eq. 32): from
+/// first contact until it turns at 95% of the rotor's speed, I Δω_i = ∫ μ N R_b dt less the
+/// drag and rolling torques, so the time is I Δω_i/(μ_d ⟨N⟩ R_b), a few percent longer for the
+/// drag (eq. 28-31) and shorter for the Stribeck law's μ above μ_d at finite slip (eq. 39); N
+/// and the friction are sampled at the end of each step. It holds on the soft support, where
+/// the whirl presses the journal in and the race spins up in about 50 ms, and in the paper's
+/// damper, where no whirl loads the contact and the race takes about five times as long (the
+/// late burst of the issue on the paper's damper comes at its end).
+#[test]
+fn inner_race_spin_up_is_its_angular_momentum_over_the_friction_torque() {
+    let config = MachineConfig::paper().expect("paper machine");
+    let ab = config
+        .auxiliary_bearing
+        .as_ref()
+        .expect("[auxiliary_bearing]");
+    let bearing = touchdown::model::ball_bearing::BallBearing::from_config(ab);
+    let drop = config.drop.clone().expect("[drop]");
+    let rotor = Rotor::from_config(&config.rotor);
+    let (q, qd) = levitated_full_state(&config, &drop, &rotor).expect("levitated");
+    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let mut times = Vec::new();
+    for support in [SupportKind::Soft, SupportKind::Sfd] {
+        let mut options = Options::from_config(&config);
+        options.support = support;
+        let mut model = ReducedModel::new(&config, &options).expect("reduced model");
+        let mut state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
+        let mut out = Outputs::default();
+        // First contact's time and inner speed; Σ N and Σ friction from then on.
+        let mut first: Option<(f64, f64)> = None;
+        let (mut normal_sum_n, mut friction_sum_n, mut samples) = (0.0, 0.0, 0usize);
+        let spun_up = loop {
+            model
+                .step(&mut state, &Inputs::UNPOWERED, &mut out)
+                .expect("step");
+            let (b, inner_rad_s) = (&out.bearings[0], state.bearings[0].inner_speed_rad_s);
+            if first.is_none() && b.contact_force_n > 0.0 {
+                first = Some((state.time_s, inner_rad_s));
+            }
+            if first.is_some() {
+                normal_sum_n += b.contact_force_n;
+                friction_sum_n += b.friction_force_n;
+                samples += 1;
+            }
+            if first.is_some() && inner_rad_s >= 0.95 * state.spin_speed_rad_s {
+                break (state.time_s, inner_rad_s);
+            }
+            assert!(state.time_s < 1.0, "{support:?}: no spin-up in 1 s");
+        };
+        let ((t0, w0), (t1, w1)) = (first.expect("contact"), spun_up);
+        let mean_normal_n = normal_sum_n / samples as f64;
+        let momentum = bearing.inner_race_inertia_kg_m2 * (w1 - w0);
+        let expected_s = momentum / (ab.dynamic_friction * mean_normal_n * bearing.bore_radius_m);
+        let ratio = (t1 - t0) / expected_s;
+        println!(
+            "{support:?}: spin-up {:.4} s, mean contact force {mean_normal_n:.0} N, mean friction \
+             coefficient {:.3}, I Δω/(μ_d N R_b) {expected_s:.4} s ({ratio:.3}x)",
+            t1 - t0,
+            friction_sum_n / normal_sum_n
+        );
+        assert!((0.9..1.15).contains(&ratio), "{support:?}: {ratio}");
+        times.push(t1 - t0);
+    }
+    assert!(times[1] > 3.0 * times[0], "{times:?}");
+}
