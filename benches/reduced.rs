@@ -1,6 +1,7 @@
 //! The real-time step: the reduced model free-running at the paper machine's default `[rt]`
 //! set-up (10 kHz), levitated and in the coast on the auxiliary bearings after power loss; and
-//! the emulator's whole step (timeline, observers, state sample). Goal: ≥ 50× faster than real
+//! the emulator's whole step (timeline, observers, state sample); every step of a whole 1 s run
+//! timed on its own, for the worst case. Goal: ≥ 50× faster than real
 //! time, i.e. ≤ 2 µs per 100 µs step. Also the inner-race fatigue count's work for 1000 steps
 //! of the whirl (its own thread).
 
@@ -113,5 +114,66 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// Every step of a whole 1 s run timed on its own: 0.2 s levitated, then power lost and 0.8 s on
+/// the auxiliary bearings; the median, 99th percentile and maximum of each part, printed (the
+/// worst case a fixed-rate solver must fit in its period).
+fn whole_drop(_: &mut Criterion) {
+    let Ok(config) = MachineConfig::paper() else {
+        return;
+    };
+    let options = Options::from_config(&config);
+    let Ok(mut model) = ReducedModel::new(&config, &options) else {
+        return;
+    };
+    let speed = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let Ok(mut state) = model.levitated(speed) else {
+        return;
+    };
+    let on = Inputs {
+        powered: true,
+        amplifiers_enabled: true,
+        levitation_enabled: true,
+        drive_enabled: true,
+        speed_setpoint_rad_s: speed,
+        brake: false,
+    };
+    let off = Inputs {
+        powered: false,
+        amplifiers_enabled: false,
+        drive_enabled: false,
+        ..on
+    };
+    let mut out = Outputs::default();
+    let steps_per_s = (1.0 / model.step_s()).round() as usize;
+    let mut times_us: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for k in 0..steps_per_s {
+        let (inputs, part) = if k < steps_per_s / 5 {
+            (&on, 0)
+        } else {
+            (&off, 1)
+        };
+        let start = std::time::Instant::now();
+        if model.step(black_box(&mut state), inputs, &mut out).is_err() {
+            eprintln!("the drop failed at step {k}");
+            return;
+        }
+        times_us[part].push(start.elapsed().as_secs_f64() * 1e6);
+    }
+    for (name, t) in ["levitated (0.2 s)", "power lost (0.8 s)"]
+        .iter()
+        .zip(&mut times_us)
+    {
+        t.sort_by(f64::total_cmp);
+        let at = |q: f64| t[((t.len() - 1) as f64 * q).round() as usize];
+        println!(
+            "whole drop, {name}: {} steps, median {:.2} µs, p99 {:.2} µs, max {:.2} µs",
+            t.len(),
+            at(0.5),
+            at(0.99),
+            at(1.0)
+        );
+    }
+}
+
+criterion_group!(benches, bench, whole_drop);
 criterion_main!(benches);

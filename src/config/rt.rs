@@ -26,7 +26,8 @@ pub struct RtConfig {
     pub support: Option<SupportKind>,
     /// Fixed-interface modes kept in the reduced rotor (on top of the static correction).
     pub kept_modes: usize,
-    /// Longest internal substep while a journal is in (or about to reach) contact.
+    /// Longest internal substep while a journal is in (or about to reach) contact; where the
+    /// step is shorter (e.g. 50 kHz against the default 50 µs), a step is one substep.
     pub contact_substep_s: f64,
     /// Interval of the thermal network's update.
     pub thermal_interval_s: f64,
@@ -151,16 +152,6 @@ impl RtConfig {
             return Err(Invalid::new(
                 format!("{key}.rate_hz"),
                 format!("{} Hz is outside 100 Hz to 100 kHz", self.rate_hz),
-            ));
-        }
-        if self.contact_substep_s > self.step_s() {
-            return Err(Invalid::new(
-                format!("{key}.contact_substep_s"),
-                format!(
-                    "{} s is longer than the step 1/rate_hz = {} s",
-                    self.contact_substep_s,
-                    self.step_s()
-                ),
             ));
         }
         if self.thermal_interval_s < self.step_s() {
