@@ -266,9 +266,23 @@ fn emulate_exits_nonzero_when_a_scenario_fails() {
     let dir = tempfile::tempdir().expect("temp dir");
     let junit = dir.path().join("v.xml");
     let log = dir.path().join("run.mcap");
+    // A controller that never sends a shutdown fails whatever the timing; a real-time budget
+    // this loose keeps a stalled VM (38.7 % overruns, 10 ms late, seen in CI) from making the
+    // run INCONCLUSIVE instead.
+    let machine = dir.path().join("machine.toml");
+    std::fs::write(
+        &machine,
+        format!(
+            "{}\n[rt.budget]\nmax_lateness_ms = 1000.0\nmax_overrun_fraction = 1.0\n",
+            touchdown::config::PAPER_TOML
+        ),
+    )
+    .expect("machine file");
     let no_shutdown = || {
         common::run(&[
             "emulate",
+            "--config",
+            machine.to_str().expect("utf-8"),
             "--fault",
             "no-shutdown",
             "--no-publish",
@@ -280,15 +294,7 @@ fn emulate_exits_nonzero_when_a_scenario_fails() {
             log.to_str().expect("utf-8"),
         ])
     };
-    // A run that lost real time at the power loss is INCONCLUSIVE (exit 3), not a FAIL of the
-    // controller (the tests run in parallel on 2 cores): such a run is tried again.
-    let mut out = no_shutdown();
-    for _ in 0..4 {
-        if out.code != 3 {
-            break;
-        }
-        out = no_shutdown();
-    }
+    let out = no_shutdown();
     assert_eq!(out.code, 1, "{}{}", out.stdout, out.stderr);
     assert!(
         out.stderr.contains("shutdown_within_ms") && out.stderr.contains("no shutdown request"),
