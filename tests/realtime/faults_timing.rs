@@ -216,11 +216,14 @@ fn a_run_that_lost_real_time_where_the_controller_was_measured_is_inconclusive()
         let c = verdict_check(&run.report, name);
         assert!(c["untrusted"].is_null() && c["pass"] == true, "{c}");
     }
+    // The jump lies in a span; a stall of the VM's own just before it merges into that span,
+    // so the span may start earlier than the jump.
     let spans = run.report["real_time"]["spans"].as_array().expect("spans");
     assert!(
         spans.iter().any(|s| {
             let from = s["from_s"].as_f64().expect("from");
-            (0.2075..0.2080).contains(&from) && s["max_lateness_us"].as_f64() >= Some(9_900.0)
+            let to = s["to_s"].as_f64().expect("to");
+            from < 0.2080 && to >= 0.2075 && s["max_lateness_us"].as_f64() >= Some(9_900.0)
         }),
         "{spans:?}"
     );
@@ -262,7 +265,8 @@ fn lost_real_time_away_from_the_controllers_checks_still_passes() {
     assert!(
         spans.iter().any(|s| {
             let from = s["from_s"].as_f64().expect("from");
-            (0.6..0.6005).contains(&from) && s["max_lateness_us"].as_f64() >= Some(9_900.0)
+            let to = s["to_s"].as_f64().expect("to");
+            from < 0.6005 && to >= 0.6 && s["max_lateness_us"].as_f64() >= Some(9_900.0)
         }),
         "{spans:?}"
     );
