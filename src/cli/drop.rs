@@ -360,6 +360,30 @@ pub fn run(args: &DropArgs) -> Result<(), CliError> {
         "max contact force     {:>10.1} N",
         summary.max_contact_force_n
     );
+    let w = &summary.windows;
+    let _ = writeln!(
+        t,
+        "  impact / spin-up / sustained {:.0} / {:.0} / {:.0} N (largest at {:.3} s)",
+        w.impact_max_contact_force_n,
+        w.spin_up_max_contact_force_n,
+        w.sustained_max_contact_force_n,
+        summary.max_contact_force_at_s
+    );
+    match summary.drops_to_failure {
+        Some(life) => {
+            let [impact, spin_up, sustained] = w
+                .damage_per_drop
+                .map(|d| 100.0 * d / w.damage_unsplit_per_drop);
+            let _ = writeln!(t, "drops to failure      {life:>10.1}");
+            let _ = writeln!(
+                t,
+                "  damage impact / spin-up / sustained {impact:.1} / {spin_up:.1} / {sustained:.1} %"
+            );
+        }
+        None => {
+            let _ = writeln!(t, "drops to failure            none (no damage)");
+        }
+    }
     let _ = writeln!(t, "backward whirl        {:>10}", summary.backward_whirl);
     let _ = writeln!(t, "whirl ratio           {:>10.4}", summary.whirl_ratio);
     let _ = writeln!(

@@ -273,9 +273,9 @@ fn table(
     );
     let _ = writeln!(
         t,
-        "| case | max penetration (um) | max contact force (N) | backward whirl (drops) | whirl ratio | max ball temp rise (C) | drops to failure | wall (s) |"
+        "| case | max penetration (um) | max contact force (N) | peak impact / spin-up / sustained (N) | backward whirl (drops) | whirl ratio | max ball temp rise (C) | drops to failure | damage impact / spin-up / sustained (%) | wall (s) |"
     );
-    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(t, "|---|---|---|---|---|---|---|---|---|---|");
     for r in done {
         let e = &r.ensemble;
         let m = &e.median;
@@ -284,9 +284,11 @@ fn table(
             (None, Some([lo, hi])) => format!("none in most [{lo:.3e}–{hi:.3e}]"),
             _ => "no damage".to_string(),
         };
+        let [impact_n, spin_up_n, sustained_n] = m.window_max_contact_force_n;
+        let [impact, spin_up, sustained] = m.window_damage_share.map(|f| 100.0 * f);
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {} | {} | {} | {life} | {:.1} |",
+            "| {} | {} | {} | {impact_n:.0} / {spin_up_n:.0} / {sustained_n:.0} | {} | {} | {} | {life} | {impact:.1} / {spin_up:.1} / {sustained:.1} | {:.1} |",
             r.case.label,
             Ensemble::cell(m.max_penetration_um, e.max_penetration_um_range, 1),
             Ensemble::cell(m.max_contact_force_n, e.max_contact_force_n_range, 0),

@@ -13,7 +13,7 @@ use crate::config::{BallDynamics, SupportKind};
 use crate::sim::ensemble::{DEFAULT_ANGLES, Ensemble, angles_deg};
 use crate::sim::validation::{
     CaseSet, Comparison, FORCE_TOLERANCE, LIFE_FACTOR, PENETRATION_TOLERANCE, PhasedDrop,
-    ValidationError, case_config, cases, compare, run_phased_drop,
+    ValidationError, case_config, cases, compare, random_cases, run_phased_drop,
 };
 
 /// Which cases to run.
@@ -49,9 +49,16 @@ pub struct ValidateArgs {
     /// Machine configuration (TOML); default: the paper's machine.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
-    /// Which cases.
-    #[arg(long, value_enum, default_value = "all")]
-    pub cases: CasesArg,
+    /// Which of the paper's cases (default: all, or none with --random).
+    #[arg(long, value_enum)]
+    pub cases: Option<CasesArg>,
+    /// Also N cases drawn at random: any support, damper clearance 0.1-0.5 mm, damper oil
+    /// 0.003-3.15 Pa·s, bearing oil 1-20 cSt, drop speed 10,000-20,000 rpm.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub random: usize,
+    /// Seed of the --random draw: the same seed draws the same cases.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
     /// Simulated time of each drop; default: drop.duration_s.
     #[arg(long, value_name = "T")]
     pub duration_s: Option<f64>,
@@ -70,7 +77,12 @@ pub struct ValidateArgs {
 /// Runs `touchdown validate-reduced`; exits 1 when a case disagrees.
 pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
     let (config, drop) = drops_of(args.config.as_deref(), args.duration_s)?;
-    let cases = cases(args.cases.into(), &config);
+    let mut cases = match (args.cases, args.random) {
+        (Some(set), _) => cases(set.into(), &config),
+        (None, 0) => cases(CaseSet::All, &config),
+        (None, _) => Vec::new(),
+    };
+    cases.extend(random_cases(args.random, args.seed));
     if cases.is_empty()
         || (cases.iter().any(|c| c.support == SupportKind::Sfd) && config.sfd.is_none())
     {
@@ -133,6 +145,8 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             penetration_tolerance: f64,
             life_factor: f64,
             phases: usize,
+            random_cases: usize,
+            seed: u64,
             high_fidelity_balls: BallDynamics,
             pass: bool,
             cases: &'a [Comparison],
@@ -144,6 +158,8 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             penetration_tolerance: PENETRATION_TOLERANCE,
             life_factor: LIFE_FACTOR,
             phases: phases.len(),
+            random_cases: args.random,
+            seed: args.seed,
             high_fidelity_balls: drop.balls,
             pass,
             cases: &done,
@@ -203,6 +219,16 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
                 ratio(r),
                 if c.pass { "agrees" } else { "DISAGREES" }
             );
+        }
+        let drawn: Vec<&Comparison> = done
+            .iter()
+            .filter(|c| !c.case.settings().is_empty())
+            .collect();
+        if !drawn.is_empty() {
+            let _ = writeln!(t, "\nwhat each case sets beyond its support:\n");
+            for c in drawn {
+                let _ = writeln!(t, "- {}: {}", c.case.label, c.case.settings());
+            }
         }
         print_stdout(&t)?;
     }

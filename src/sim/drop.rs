@@ -26,7 +26,7 @@ use crate::model::thermal::{BALLS, FilmPath, HeatSources, LUMPS, LumpMasses, The
 use crate::sim::integrator::{OdeSystem, Rk4};
 use crate::sim::trace::{
     BEARING_ENERGY_TERMS, BearingEnergy, BearingSample, DropEvent, DropSample, DropSummary,
-    ENERGY_TERMS, EnergyBalance, EnergyTerms, WhirlTracker,
+    ENERGY_TERMS, EnergyBalance, EnergyTerms, PhasedFatigue, WhirlTracker,
 };
 
 /// Errors of the drop set-up and run.
@@ -916,21 +916,30 @@ where
     );
     let mut sample = DropSample::default();
     let mut events = Vec::new();
-    let mut fatigue = system.fatigue_counters()?;
-    let mut record = |sample: &DropSample| -> Result<(), DropError> {
-        for (f, b) in fatigue.iter_mut().zip(&sample.bearings) {
-            f.record(b.inner_angle_rad, b.cage_angle_rad, &b.ball_inner_loads_n)
-                .map_err(|cause| DropError::Fatigue {
-                    time_s: sample.time_s,
-                    cause,
-                })?;
+    let mut fatigue: Vec<PhasedFatigue> = system
+        .fatigue_counters()?
+        .iter()
+        .map(PhasedFatigue::new)
+        .collect();
+    let mut record = |sample: &DropSample, tracker: &WhirlTracker| -> Result<(), DropError> {
+        for (i, (f, b)) in fatigue.iter_mut().zip(&sample.bearings).enumerate() {
+            f.record(
+                tracker.phase(i),
+                b.inner_angle_rad,
+                b.cage_angle_rad,
+                &b.ball_inner_loads_n,
+            )
+            .map_err(|cause| DropError::Fatigue {
+                time_s: sample.time_s,
+                cause,
+            })?;
         }
         Ok(())
     };
     system.update_film(&y)?;
     system.observe(0.0, &y, &mut sample);
-    record(&sample)?;
     tracker.push(&sample, &mut events);
+    record(&sample, &tracker)?;
     on_sample(&sample, &events);
     let mut taken = 0;
     for step in 1..=steps {
@@ -944,9 +953,9 @@ where
             let t_now = step as f64 * dt;
             system.check_finite(t_now, &y)?;
             system.observe(t_now, &y, &mut sample);
-            record(&sample)?;
             events.clear();
             tracker.push(&sample, &mut events);
+            record(&sample, &tracker)?;
             if !on_sample(&sample, &events) {
                 break;
             }
@@ -954,7 +963,7 @@ where
     }
     let mut summary = tracker.finish(&sample, taken);
     summary.outer_race_mass_scaling_kg = system.max_film_mass_scaling_kg;
-    summary.set_fatigue(fatigue.iter().map(InnerRaceFatigue::finish).collect());
+    summary.set_fatigue(fatigue.iter().map(PhasedFatigue::finish).collect());
     summary.energy = Some(EnergyBalance::new(
         &start_energy,
         &system.energy(&y),

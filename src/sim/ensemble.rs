@@ -67,6 +67,10 @@ pub struct Figures {
     /// The largest contact force of the impact, the spin-up and the sustained phase
     /// ([`crate::sim::trace::DropWindows`]).
     pub window_max_contact_force_n: [f64; 3],
+    /// The share of the life-setting segment's damage done in each phase (impact, spin-up,
+    /// sustained; [`crate::sim::trace::DropWindows::damage_per_drop`]); zeros when nothing was
+    /// damaged.
+    pub window_damage_share: [f64; 3],
 }
 
 impl From<&DropSummary> for Figures {
@@ -88,6 +92,13 @@ impl From<&DropSummary> for Figures {
                 s.windows.spin_up_max_contact_force_n,
                 s.windows.sustained_max_contact_force_n,
             ],
+            window_damage_share: if s.windows.damage_unsplit_per_drop > 0.0 {
+                s.windows
+                    .damage_per_drop
+                    .map(|d| d / s.windows.damage_unsplit_per_drop)
+            } else {
+                [0.0; 3]
+            },
         }
     }
 }
@@ -161,6 +172,11 @@ impl Ensemble {
                     med(|d| d.window_max_contact_force_n[1]),
                     med(|d| d.window_max_contact_force_n[2]),
                 ],
+                window_damage_share: [
+                    med(|d| d.window_damage_share[0]),
+                    med(|d| d.window_damage_share[1]),
+                    med(|d| d.window_damage_share[2]),
+                ],
             },
             drops: count,
             backward_whirl_drops,
@@ -207,6 +223,7 @@ mod tests {
             drops_to_failure: life,
             max_contact_force_at_s: 0.02,
             window_max_contact_force_n: [force_n, force_n / 2.0, force_n / 4.0],
+            window_damage_share: [0.1, 0.9 - force_n / 1e6, force_n / 1e6],
         }
     }
 
@@ -245,6 +262,7 @@ mod tests {
             e.median.window_max_contact_force_n,
             [25_000.0, 12_500.0, 6_250.0]
         );
+        assert_eq!(e.median.window_damage_share, [0.1, 0.875, 0.025]);
         assert_eq!(e.max_contact_force_n_range, [10_000.0, 50_000.0]);
         assert_eq!(e.max_penetration_um_range, [100.0, 500.0]);
         assert_eq!(e.max_ball_temp_rise_c_range, [10.0, 50.0]);

@@ -140,7 +140,7 @@ pub fn reduced_drop_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
     let mut events = Vec::with_capacity(8);
     let mut out = Outputs::default();
     let mut run = ReducedRun::default();
-    let mut fatigue = ReducedFatigue::new(config)?;
+    let mut fatigue = ReducedFatigue::new(config)?.split_by_phase();
     for _ in 0..steps {
         model.step(&mut state, &inputs, &mut out)?;
         run.steps += 1;
@@ -149,7 +149,10 @@ pub fn reduced_drop_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
         events.clear();
         tracker.push(&sample, &mut events);
         fatigue
-            .push(&FatigueSample::of(&state, &out))
+            .push_in(
+                &FatigueSample::of(&state, &out),
+                std::array::from_fn(|b| tracker.phase(b)),
+            )
             .map_err(|cause| OfflineDropError::Fatigue {
                 time_s: state.time_s,
                 cause,
@@ -159,7 +162,7 @@ pub fn reduced_drop_with<F: FnMut(&DropSample, &[DropEvent]) -> bool>(
         }
     }
     let mut summary = tracker.finish(&sample, run.steps);
-    summary.set_fatigue(fatigue.summaries().into());
+    summary.set_fatigue(fatigue.phased_summaries().into());
     summary.energy = Some(EnergyBalance::new(
         &start_energy,
         &model.energy(&state),

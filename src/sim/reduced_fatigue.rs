@@ -14,6 +14,7 @@ use crate::config::MachineConfig;
 use crate::model::ball_bearing::{BallBearing, BallLoadTable};
 use crate::model::fatigue::{FatigueError, FatigueSummary, InnerRaceFatigue, SnCurve};
 use crate::sim::reduced::{BEARINGS, Outputs, State, top_inner_speed_rad_s};
+use crate::sim::trace::{DropPhase, phase_damage};
 
 /// Approach range of the ball-load table: the ball set's deflection in a drop stays within
 /// tens of micrometres; beyond, the table extrapolates by Hertz.
@@ -79,6 +80,10 @@ pub enum ReducedFatigueError {
 #[derive(Debug, Clone)]
 pub struct ReducedFatigue {
     counters: [InnerRaceFatigue; BEARINGS],
+    /// Each bearing's count split by phase, when asked for ([`split_by_phase`](Self::split_by_phase)).
+    phase_counters: Option<[[InnerRaceFatigue; 3]; BEARINGS]>,
+    /// The phase each bearing is in ([`push_in`](Self::push_in)).
+    phases: [DropPhase; BEARINGS],
     loads: BallLoadTable,
     ball_count: usize,
     /// Largest turn of the balls over the race between two recorded instants: half a segment.
@@ -112,6 +117,8 @@ impl ReducedFatigue {
         let top_speed_rad_s = top_inner_speed_rad_s(config, ab, &bearing);
         Ok(Self {
             max_relative_step_rad: PI / counter.segment_count() as f64,
+            phase_counters: None,
+            phases: [DropPhase::Impact; BEARINGS],
             counters: std::array::from_fn(|_| counter.clone()),
             loads: bearing.ball_load_table(
                 MAX_APPROACH_M,
@@ -125,6 +132,26 @@ impl ReducedFatigue {
             ball_loads_n: vec![0.0; bearing.ball_count],
             recorded: 0,
         })
+    }
+
+    /// The same count, also split by the drop's phase ([`push_in`](Self::push_in),
+    /// [`phased_summaries`](Self::phased_summaries)); not for [`compact`](Self::compact).
+    pub fn split_by_phase(mut self) -> Self {
+        self.phase_counters = Some(std::array::from_fn(|b| {
+            std::array::from_fn(|_| self.counters[b].clone())
+        }));
+        self
+    }
+
+    /// [`push`](Self::push) of a step that ends with each bearing in `phases`: the step's
+    /// instants count in those phases.
+    pub fn push_in(
+        &mut self,
+        sample: &FatigueSample,
+        phases: [DropPhase; BEARINGS],
+    ) -> Result<(), FatigueError> {
+        self.phases = phases;
+        self.push(sample)
     }
 
     /// Counts a step: the instants between the previous sample and this one, at most half a
@@ -181,12 +208,32 @@ impl ReducedFatigue {
         }
         self.previous_unloaded[b] = unloaded;
         self.recorded += 1;
+        if let Some(split) = &mut self.phase_counters {
+            split[b][self.phases[b] as usize].record(
+                at.inner_angle_rad,
+                at.cage_angle_rad,
+                &self.ball_loads_n,
+            )?;
+        }
         self.counters[b].record(at.inner_angle_rad, at.cage_angle_rad, &self.ball_loads_n)
     }
 
     /// Each bearing's count so far (eq. 57-58: the weakest segment's damage, life in drops).
     pub fn summaries(&self) -> [FatigueSummary; BEARINGS] {
         std::array::from_fn(|b| self.counters[b].finish())
+    }
+
+    /// Each bearing's count with the damage of each phase to its weakest segment (zeros when
+    /// the count is not [split](Self::split_by_phase)).
+    pub fn phased_summaries(&self) -> [(FatigueSummary, [f64; 3]); BEARINGS] {
+        std::array::from_fn(|b| {
+            let whole = self.counters[b].finish();
+            let by_phase = self
+                .phase_counters
+                .as_ref()
+                .map_or([0.0; 3], |split| phase_damage(&whole, &split[b]));
+            (whole, by_phase)
+        })
     }
 
     /// Counts the cycles closed so far into each segment's damage and drops their history
@@ -204,9 +251,14 @@ impl ReducedFatigue {
 
     /// Forgets the drop: fresh histories for the next one.
     pub fn reset(&mut self) {
-        for c in &mut self.counters {
+        for c in self
+            .counters
+            .iter_mut()
+            .chain(self.phase_counters.iter_mut().flatten().flatten())
+        {
             c.clear();
         }
+        self.phases = [DropPhase::Impact; BEARINGS];
         self.previous = None;
         self.previous_unloaded = [true; BEARINGS];
         self.recorded = 0;

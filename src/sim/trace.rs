@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::model::fatigue::FatigueSummary;
+use crate::model::fatigue::{FatigueError, FatigueSummary, InnerRaceFatigue};
 use crate::model::thermal::LUMPS;
 
 /// Energy accumulators: friction, contact damping, drag, damper film, heat lost to ambient.
@@ -227,9 +227,22 @@ pub const IMPACT_WINDOW_S: f64 = 0.01;
 /// machine).
 pub const SPUN_UP_FRACTION: f64 = 0.95;
 
-/// The largest contact force in each phase of a drop at a bearing: the impact (the first
+/// The phase of a drop at one bearing, on its own clock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DropPhase {
+    /// Until [`IMPACT_WINDOW_S`] after the bearing's first contact (before it, nothing loads
+    /// the race but the preload, which cycles nothing).
+    Impact = 0,
+    /// From then until the inner race is spun up ([`SPUN_UP_FRACTION`]).
+    SpinUp = 1,
+    /// Once spun up.
+    Sustained = 2,
+}
+
+/// The phases of a drop, each bearing on its own clock: the impact (the first
 /// [`IMPACT_WINDOW_S`] after its first contact), the spin-up (from then until its inner race is
-/// spun up) and the sustained phase after; over both bearings.
+/// spun up) and the sustained phase after. The largest contact force of each, over both
+/// bearings, and the inner-race fatigue done in each.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct DropWindows {
     /// Largest force of the impact.
@@ -238,6 +251,60 @@ pub struct DropWindows {
     pub spin_up_max_contact_force_n: f64,
     /// Largest force once spun up.
     pub sustained_max_contact_force_n: f64,
+    /// Miner damage (eq. 57) that the cycles of each phase do to the segment that sets the
+    /// drop's life (the weakest segment of the weaker race), each phase's history counted on
+    /// its own: impact, spin-up, sustained. Their sum falls short of the segment's
+    /// `damage_per_drop` by the cycles that span two phases (`damage_unsplit_per_drop`).
+    pub damage_per_drop: [f64; 3],
+    /// That segment's damage per drop, its history counted whole (eq. 57).
+    pub damage_unsplit_per_drop: f64,
+}
+
+/// The inner-race count of one bearing, whole and split by [`DropPhase`]: each phase's samples
+/// also go to a history of their own, so that the damage of each phase can be told apart.
+#[derive(Debug, Clone)]
+pub struct PhasedFatigue {
+    whole: InnerRaceFatigue,
+    phases: [InnerRaceFatigue; 3],
+}
+
+impl PhasedFatigue {
+    /// Copies of `counter`, empty: one whole, one per phase.
+    pub fn new(counter: &InnerRaceFatigue) -> Self {
+        Self {
+            whole: counter.clone(),
+            phases: std::array::from_fn(|_| counter.clone()),
+        }
+    }
+
+    /// Records a sample ([`InnerRaceFatigue::record`]) of the bearing in `phase`.
+    pub fn record(
+        &mut self,
+        phase: DropPhase,
+        inner_race_angle_rad: f64,
+        cage_angle_rad: f64,
+        ball_inner_loads_n: &[f64],
+    ) -> Result<(), FatigueError> {
+        self.whole
+            .record(inner_race_angle_rad, cage_angle_rad, ball_inner_loads_n)?;
+        self.phases[phase as usize].record(inner_race_angle_rad, cage_angle_rad, ball_inner_loads_n)
+    }
+
+    /// The whole count ([`InnerRaceFatigue::finish`]) and each phase's damage of its weakest
+    /// segment.
+    pub fn finish(&self) -> (FatigueSummary, [f64; 3]) {
+        let whole = self.whole.finish();
+        let by_phase = phase_damage(&whole, &self.phases);
+        (whole, by_phase)
+    }
+}
+
+/// The damage that each phase's count `phases` did to the weakest segment of the `whole`
+/// count (0 in each when nothing was damaged).
+pub fn phase_damage(whole: &FatigueSummary, phases: &[InnerRaceFatigue; 3]) -> [f64; 3] {
+    whole.weakest_segment.map_or([0.0; 3], |i| {
+        std::array::from_fn(|p| phases[p].segment_damage(i))
+    })
 }
 
 /// One bearing's orbit over the judged window.
@@ -274,17 +341,23 @@ pub struct WhirlTracker {
     max_force_at_s: f64,
     windows: DropWindows,
     spun_up_s: Vec<Option<f64>>,
+    last_time_s: f64,
 }
 
 impl DropSummary {
-    /// Each bearing's fatigue count, and the drops to failure of the weakest (eq. 58).
-    pub fn set_fatigue(&mut self, fatigue: Vec<FatigueSummary>) {
-        self.drops_to_failure = fatigue
+    /// Each bearing's fatigue count with its damage by phase ([`PhasedFatigue::finish`]), and
+    /// the drops to failure of the weakest (eq. 58), whose damage by phase the windows keep.
+    pub fn set_fatigue(&mut self, fatigue: Vec<(FatigueSummary, [f64; 3])>) {
+        let weakest = fatigue
             .iter()
-            .map(|f| f.drops_to_failure)
-            .filter(|d| d.is_finite())
-            .min_by(f64::total_cmp);
-        self.fatigue = fatigue;
+            .filter(|(f, _)| f.drops_to_failure.is_finite())
+            .min_by(|a, b| a.0.drops_to_failure.total_cmp(&b.0.drops_to_failure));
+        self.drops_to_failure = weakest.map(|(f, _)| f.drops_to_failure);
+        (
+            self.windows.damage_per_drop,
+            self.windows.damage_unsplit_per_drop,
+        ) = weakest.map_or(([0.0; 3], 0.0), |(f, p)| (*p, f.damage_per_drop));
+        self.fatigue = fatigue.into_iter().map(|(f, _)| f).collect();
     }
 }
 
@@ -307,11 +380,27 @@ impl WhirlTracker {
             max_force_at_s: 0.0,
             windows: DropWindows::default(),
             spun_up_s: vec![None; bearings],
+            last_time_s: 0.0,
+        }
+    }
+
+    /// The phase of bearing `bearing` at the latest sample.
+    pub fn phase(&self, bearing: usize) -> DropPhase {
+        match self.first_contact_s.get(bearing).copied().flatten() {
+            Some(first) if self.last_time_s >= first + IMPACT_WINDOW_S => {
+                if self.spun_up_s[bearing].is_some() {
+                    DropPhase::Sustained
+                } else {
+                    DropPhase::SpinUp
+                }
+            }
+            _ => DropPhase::Impact,
         }
     }
 
     /// Takes one sample; returns the events it reveals.
     pub fn push(&mut self, s: &DropSample, events: &mut Vec<DropEvent>) {
+        self.last_time_s = s.time_s;
         let in_window = s.time_s >= self.window_start_s;
         if in_window {
             self.spin_sum += s.spin_speed_rad_s;
@@ -338,13 +427,12 @@ impl WhirlTracker {
                 {
                     self.spun_up_s[b] = Some(s.time_s - first);
                 }
+                let phase = self.phase(b);
                 let w = &mut self.windows;
-                let peak = if s.time_s < first + IMPACT_WINDOW_S {
-                    &mut w.impact_max_contact_force_n
-                } else if self.spun_up_s[b].is_none() {
-                    &mut w.spin_up_max_contact_force_n
-                } else {
-                    &mut w.sustained_max_contact_force_n
+                let peak = match phase {
+                    DropPhase::Impact => &mut w.impact_max_contact_force_n,
+                    DropPhase::SpinUp => &mut w.spin_up_max_contact_force_n,
+                    DropPhase::Sustained => &mut w.sustained_max_contact_force_n,
                 };
                 *peak = peak.max(o.contact_force_n);
             }
@@ -478,6 +566,7 @@ mod tests {
                 impact_max_contact_force_n: 7_000.0,
                 spin_up_max_contact_force_n: 40_000.0,
                 sustained_max_contact_force_n: 20_000.0,
+                ..DropWindows::default()
             }
         );
         assert_eq!(summary.max_contact_force_n, 40_000.0);

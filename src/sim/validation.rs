@@ -61,15 +61,98 @@ pub enum CaseSet {
     Clearance,
 }
 
-/// One case.
+/// One case: the configuration with these settings, the others as configured.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Case {
-    /// Its name in tables and logs (`soft`, `sfd-0.127mm`).
+    /// Its name in tables and logs (`soft`, `sfd-0.127mm`, `random-3`).
     pub label: String,
     /// The outer race's support.
     pub support: SupportKind,
     /// The damper clearance, where the case sets one.
     pub sfd_clearance_mm: Option<f64>,
+    /// The damper oil's viscosity, where the case sets one.
+    pub sfd_viscosity_pa_s: Option<f64>,
+    /// The bearing oil's kinematic viscosity (eq. 30), where the case sets one.
+    pub lubricant_viscosity_cst: Option<f64>,
+    /// The rotor's speed at power loss, where the case sets one.
+    pub drop_speed_rpm: Option<f64>,
+}
+
+/// The ranges that [`random_cases`] draws from, over which the reduced model is held to the
+/// high fidelity: damper clearance (uniform), damper viscosity and bearing oil (log-uniform:
+/// each spans three and one decades), drop speed (uniform).
+pub const RANDOM_CLEARANCE_MM: [f64; 2] = [0.1, 0.5];
+/// Damper viscosity range, Pa·s: 3.1522 read as cP up to read as Pa·s.
+pub const RANDOM_SFD_VISCOSITY_PA_S: [f64; 2] = [0.003, 3.15];
+/// Bearing oil range, cSt.
+pub const RANDOM_LUBRICANT_CST: [f64; 2] = [1.0, 20.0];
+/// Drop speed range, rpm.
+pub const RANDOM_DROP_SPEED_RPM: [f64; 2] = [10_000.0, 20_000.0];
+
+/// `count` cases drawn with `seed`: a support uniformly of the three (fixed, soft, damper);
+/// on the damper, a clearance and a viscosity; on every one, a bearing oil and a drop speed,
+/// from the `RANDOM_*` ranges. The same seed draws the same cases on every machine.
+pub fn random_cases(count: usize, seed: u64) -> Vec<Case> {
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    let mut uniform = |[lo, hi]: [f64; 2]| lo + (hi - lo) * rng.next_unit();
+    (0..count)
+        .map(|k| {
+            let support = match (3.0 * uniform([0.0, 1.0])) as usize {
+                0 => SupportKind::Fixed,
+                1 => SupportKind::Soft,
+                _ => SupportKind::Sfd,
+            };
+            let log_uniform = |u: f64, [lo, hi]: [f64; 2]| lo * (hi / lo).powf(u);
+            let (clearance, viscosity) = (
+                uniform(RANDOM_CLEARANCE_MM),
+                log_uniform(uniform([0.0, 1.0]), RANDOM_SFD_VISCOSITY_PA_S),
+            );
+            let damper = support == SupportKind::Sfd;
+            Case {
+                label: format!("random-{k}"),
+                support,
+                sfd_clearance_mm: damper.then_some(clearance),
+                sfd_viscosity_pa_s: damper.then_some(viscosity),
+                lubricant_viscosity_cst: Some(log_uniform(
+                    uniform([0.0, 1.0]),
+                    RANDOM_LUBRICANT_CST,
+                )),
+                drop_speed_rpm: Some(uniform(RANDOM_DROP_SPEED_RPM)),
+            }
+        })
+        .collect()
+}
+
+impl Case {
+    /// A case that sets the support alone.
+    fn of_support(label: String, support: SupportKind) -> Self {
+        Self {
+            label,
+            support,
+            sfd_clearance_mm: None,
+            sfd_viscosity_pa_s: None,
+            lubricant_viscosity_cst: None,
+            drop_speed_rpm: None,
+        }
+    }
+
+    /// What the case sets beyond its support, as "clearance 0.254 mm, ...", or "".
+    pub fn settings(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(c) = self.sfd_clearance_mm {
+            parts.push(format!("clearance {c:.4} mm"));
+        }
+        if let Some(v) = self.sfd_viscosity_pa_s {
+            parts.push(format!("damper oil {v:.4} Pa·s"));
+        }
+        if let Some(v) = self.lubricant_viscosity_cst {
+            parts.push(format!("bearing oil {v:.2} cSt"));
+        }
+        if let Some(n) = self.drop_speed_rpm {
+            parts.push(format!("{n:.0} rpm"));
+        }
+        parts.join(", ")
+    }
 }
 
 /// One drop of a case, at one rotor angle at power loss, through both models.
@@ -126,17 +209,12 @@ pub struct Comparison {
 
 /// The cases of `set` on `config` (the damper's at its configured clearance and at the paper's).
 pub fn cases(set: CaseSet, config: &MachineConfig) -> Vec<Case> {
-    let plain = |support: SupportKind| Case {
-        label: support.name().into(),
-        support,
-        sfd_clearance_mm: None,
-    };
+    let plain = |support: SupportKind| Case::of_support(support.name().into(), support);
     let soft = plain(SupportKind::Soft);
     let nominal = config.sfd.as_ref().map(|s| s.radial_clearance_m * 1e3);
     let sfd = |c: f64| Case {
-        label: format!("sfd-{c}mm"),
-        support: SupportKind::Sfd,
         sfd_clearance_mm: Some(c),
+        ..Case::of_support(format!("sfd-{c}mm"), SupportKind::Sfd)
     };
     match set {
         CaseSet::Fixed => vec![plain(SupportKind::Fixed)],
@@ -161,12 +239,27 @@ pub fn cases(set: CaseSet, config: &MachineConfig) -> Vec<Case> {
 pub fn case_config(config: &MachineConfig, case: &Case) -> Result<MachineConfig, OverrideError> {
     let origin = format!("case {}", case.label);
     let mut overrides = vec![Override::new(&origin, "drop.support", &case.support)?];
-    if let Some(c) = case.sfd_clearance_mm.filter(|_| config.sfd.is_some()) {
+    if config.sfd.is_some() {
+        if let Some(c) = case.sfd_clearance_mm {
+            overrides.push(Override::new(
+                &origin,
+                "sfd.radial_clearance_m",
+                &(c * 1e-3),
+            )?);
+        }
+        if let Some(v) = case.sfd_viscosity_pa_s {
+            overrides.push(Override::new(&origin, "sfd.viscosity_pa_s", &v)?);
+        }
+    }
+    if let Some(v) = case.lubricant_viscosity_cst {
         overrides.push(Override::new(
             &origin,
-            "sfd.radial_clearance_m",
-            &(c * 1e-3),
+            "auxiliary_bearing.lubricant_viscosity_cst",
+            &v,
         )?);
+    }
+    if let Some(n) = case.drop_speed_rpm {
+        overrides.push(Override::new(&origin, "rotor.drop_speed_rpm", &n)?);
     }
     config.overridden(&overrides)
 }
@@ -251,6 +344,7 @@ mod tests {
             final_spin_speed_rpm: 19_000.0,
             max_contact_force_at_s: 0.02,
             window_max_contact_force_n: [force_n, 0.0, 0.0],
+            window_damage_share: [0.0; 3],
             first_contact_s: Some(7.8e-3),
             whirl_onset_s: whirl.then_some(0.05),
             drops_to_failure: life,
@@ -262,9 +356,8 @@ mod tests {
     #[test]
     fn comparison_judges_the_medians() {
         let case = Case {
-            label: "sfd-test".into(),
-            support: SupportKind::Sfd,
             sfd_clearance_mm: Some(0.2),
+            ..Case::of_support("sfd-test".into(), SupportKind::Sfd)
         };
         let drop = |phase_deg: f64, hf: f64, reduced: f64| PhasedDrop {
             phase_deg,
@@ -296,5 +389,72 @@ mod tests {
         );
         assert!((c.contact_force_error - (45e3 - 32e3) / 32e3).abs() < 1e-12);
         assert!(!c.pass);
+    }
+
+    /// A seeded draw is the same every time, stays in its ranges, reaches every support, sets
+    /// the damper's figures on damper cases alone, and its settings reach the case's
+    /// configuration.
+    #[test]
+    fn random_cases_are_seeded_in_range_and_configured() {
+        let draw = random_cases(60, 7);
+        assert_eq!(draw, random_cases(60, 7));
+        assert_ne!(draw, random_cases(60, 8));
+        let within = |v: Option<f64>, [lo, hi]: [f64; 2]| v.is_some_and(|v| (lo..=hi).contains(&v));
+        for support in [SupportKind::Fixed, SupportKind::Soft, SupportKind::Sfd] {
+            assert!(draw.iter().any(|c| c.support == support), "{support:?}");
+        }
+        for c in &draw {
+            assert!(within(c.drop_speed_rpm, RANDOM_DROP_SPEED_RPM), "{c:?}");
+            assert!(
+                within(c.lubricant_viscosity_cst, RANDOM_LUBRICANT_CST),
+                "{c:?}"
+            );
+            let damper = c.support == SupportKind::Sfd;
+            assert_eq!(c.sfd_clearance_mm.is_some(), damper, "{c:?}");
+            assert_eq!(c.sfd_viscosity_pa_s.is_some(), damper, "{c:?}");
+            if damper {
+                assert!(within(c.sfd_clearance_mm, RANDOM_CLEARANCE_MM), "{c:?}");
+                assert!(
+                    within(c.sfd_viscosity_pa_s, RANDOM_SFD_VISCOSITY_PA_S),
+                    "{c:?}"
+                );
+            }
+        }
+        // Log-uniform: about half of the damper oils below the range's geometric middle.
+        let oils: Vec<f64> = draw.iter().filter_map(|c| c.sfd_viscosity_pa_s).collect();
+        let below = oils
+            .iter()
+            .filter(|&&v| v < (0.003f64 * 3.15).sqrt())
+            .count();
+        assert!(
+            (0.25..0.75).contains(&(below as f64 / oils.len() as f64)),
+            "{below} of {}",
+            oils.len()
+        );
+        let paper = MachineConfig::paper().expect("paper machine");
+        let case = draw
+            .iter()
+            .find(|c| c.support == SupportKind::Sfd)
+            .expect("a damper");
+        let config = case_config(&paper, case).expect("valid");
+        let sfd = config.sfd.as_ref().expect("[sfd]");
+        assert_eq!(
+            Some(sfd.radial_clearance_m * 1e3),
+            case.sfd_clearance_mm.map(|c| c * 1e-3 * 1e3)
+        );
+        assert_eq!(Some(sfd.viscosity_pa_s), case.sfd_viscosity_pa_s);
+        assert_eq!(Some(config.rotor.drop_speed_rpm), case.drop_speed_rpm);
+        let ab = config
+            .auxiliary_bearing
+            .as_ref()
+            .expect("[auxiliary_bearing]");
+        assert_eq!(
+            Some(ab.lubricant_viscosity_cst),
+            case.lubricant_viscosity_cst
+        );
+        assert_eq!(
+            config.drop.as_ref().map(|d| d.support),
+            Some(SupportKind::Sfd)
+        );
     }
 }

@@ -140,15 +140,27 @@ fn columns() -> Vec<Column> {
     c.extend([
         Column {
             name: "impact_max_contact_force_n",
-            value: |s| window(s, 0),
+            value: |s| element(s, "window_max_contact_force_n", 0),
         },
         Column {
             name: "spin_up_max_contact_force_n",
-            value: |s| window(s, 1),
+            value: |s| element(s, "window_max_contact_force_n", 1),
         },
         Column {
             name: "sustained_max_contact_force_n",
-            value: |s| window(s, 2),
+            value: |s| element(s, "window_max_contact_force_n", 2),
+        },
+        Column {
+            name: "impact_damage_share",
+            value: |s| element(s, "window_damage_share", 0),
+        },
+        Column {
+            name: "spin_up_damage_share",
+            value: |s| element(s, "window_damage_share", 1),
+        },
+        Column {
+            name: "sustained_damage_share",
+            value: |s| element(s, "window_damage_share", 2),
         },
     ]);
     c.extend(range!(
@@ -161,9 +173,9 @@ fn columns() -> Vec<Column> {
     c
 }
 
-/// The largest contact force of window `k` (impact, spin-up, sustained) of a case summary.
-fn window(s: &Value, k: usize) -> Value {
-    s.get("window_max_contact_force_n")
+/// Element `k` of the array `key` of a case summary (the windows: impact, spin-up, sustained).
+fn element(s: &Value, key: &str, k: usize) -> Value {
+    s.get(key)
         .and_then(|w| w.get(k))
         .cloned()
         .unwrap_or(Value::Null)

@@ -13,6 +13,7 @@ use touchdown::model::fatigue::{
     ContactStress, DEFAULT_SEGMENTS, FatigueError, InnerRaceFatigue, ReversalFilter, SnCurve,
     auxiliary_parameter, miner_damage, orthogonal_shear_ratio, rainflow,
 };
+use touchdown::sim::trace::{DropPhase, PhasedFatigue};
 
 const ASTM_SERIES: [f64; 9] = [-2.0, 1.0, -3.0, 5.0, -1.0, 3.0, -4.0, 4.0, -2.0];
 
@@ -484,4 +485,51 @@ proptest! {
         let wrapped = (d + PI).rem_euclid(TAU) - PI;
         prop_assert!(wrapped.abs() <= PI / n as f64 + 1e-9, "{}", wrapped);
     }
+}
+
+/// Issue 20, 4: the race's count split by the drop's phase ([`PhasedFatigue`]). A pass of one
+/// ball over a segment is one cycle of Δτ(Q) (eq. 55-56), so each phase's passes damage the
+/// life-setting segment as Miner's rule gives for that phase's load alone (eq. 57): turns ×
+/// (Δτ/2 / τ_ref)^m / N_ref, but for the half cycle at each end of a phase's own history; and
+/// the phases add up to the whole count but for the cycles that straddle a boundary.
+#[test]
+fn damage_split_by_phase_is_each_phases_miner_sum() {
+    let segments = 20;
+    let counter = race(segments, 1);
+    let mut split = PhasedFatigue::new(&counter);
+    let phases = [
+        (DropPhase::Impact, 3_000.0, 3),
+        (DropPhase::SpinUp, 8_000.0, 40),
+        (DropPhase::Sustained, 1_500.0, 60),
+    ];
+    // The inner race turns back one segment a sample: the ball moves on one segment each time
+    // and loads every segment once per turn.
+    let mut inner_rad = 0.0;
+    for (phase, load_n, turns) in phases {
+        for _ in 0..turns * segments {
+            split
+                .record(phase, inner_rad, 0.0, &[load_n])
+                .expect("finite");
+            inner_rad -= TAU / segments as f64;
+        }
+    }
+    let (whole, by_phase) = split.finish();
+    assert!(whole.weakest_segment.is_some());
+    let sn = counter.sn_curve();
+    let pass = |load_n: f64| sn.damage(counter.shear_range_pa(load_n), 1.0);
+    for ((phase, load_n, turns), damage) in phases.iter().zip(by_phase) {
+        let expected = *turns as f64 * pass(*load_n);
+        assert!(
+            (damage - expected).abs() <= 0.5 * pass(*load_n) + 1e-12 * expected,
+            "{phase:?}: {damage:e} against {expected:e}"
+        );
+    }
+    let sum: f64 = by_phase.iter().sum();
+    assert!(
+        (whole.damage_per_drop - sum).abs() <= pass(8_000.0),
+        "{sum:e} against the whole {:e}",
+        whole.damage_per_drop
+    );
+    // The spin-up's load does nearly all of it: (8000/3000)^(10/3) = 26 a pass over the impact's.
+    assert!(by_phase[1] / whole.damage_per_drop > 0.97, "{by_phase:?}");
 }

@@ -282,3 +282,50 @@ fn inner_race_spin_up_is_its_angular_momentum_over_the_friction_torque() {
     }
     assert!(times[1] > 3.0 * times[0], "{times:?}");
 }
+
+/// Issue 20, 4: the reduced drop's inner-race damage split by phase (impact, spin-up,
+/// sustained; [`touchdown::sim::trace::DropWindows`]) accounts for the whole count's damage of
+/// the life-setting segment but for the cycles that straddle a phase boundary, and with the
+/// S-N exponent of 10/3 on the load (Δτ ∝ Q^(1/3), eq. 52-55, m = 10) the phase of the peak
+/// contact force carries most of the damage, on each support.
+#[test]
+fn the_damage_of_a_drop_splits_by_phase_and_follows_the_peak_force() {
+    let config = MachineConfig::paper().expect("paper machine");
+    for support in [SupportKind::Fixed, SupportKind::Sfd] {
+        let mut drop = config.drop.clone().expect("[drop]");
+        drop.support = support;
+        let (summary, _) = reduced_drop(&config, &drop).expect("reduced drop");
+        let w = summary.windows;
+        let whole = w.damage_unsplit_per_drop;
+        let life = summary.drops_to_failure.expect("a damaged race");
+        assert!(
+            (whole * life - 1.0).abs() < 1e-9,
+            "{whole} against {life} drops"
+        );
+        let sum: f64 = w.damage_per_drop.iter().sum();
+        println!(
+            "{support:?}: damage per drop {whole:.4e}, by phase {:?} (sum {:.4}); peaks {:.0} / \
+             {:.0} / {:.0} N",
+            w.damage_per_drop.map(|d| d / whole),
+            sum / whole,
+            w.impact_max_contact_force_n,
+            w.spin_up_max_contact_force_n,
+            w.sustained_max_contact_force_n
+        );
+        assert!(
+            (sum / whole - 1.0).abs() < 0.02,
+            "{support:?}: {sum} against {whole}"
+        );
+        let peaks = [
+            w.impact_max_contact_force_n,
+            w.spin_up_max_contact_force_n,
+            w.sustained_max_contact_force_n,
+        ];
+        let argmax = |v: [f64; 3]| (0..3).max_by(|&a, &b| v[a].total_cmp(&v[b])).expect("3");
+        assert_eq!(
+            argmax(w.damage_per_drop),
+            argmax(peaks),
+            "{support:?}: {w:?}"
+        );
+    }
+}

@@ -104,6 +104,53 @@ fn validate_reduced_drops_each_case_at_several_rotor_angles() {
     assert!(bad.stderr.contains("--phases"), "{}", bad.stderr);
 }
 
+/// Issue 21, 1: `--random N --seed S` runs N drawn cases (the draw's seeding is a unit test of
+/// `sim::validation`), each dropped with what it draws: both models end a 50 ms drop near the
+/// drawn drop speed, and the table says what each case set.
+#[test]
+fn validate_reduced_draws_seeded_random_cases_and_runs_them_as_drawn() {
+    let args = [
+        "validate-reduced",
+        "--random",
+        "2",
+        "--seed",
+        "11",
+        "--phases",
+        "1",
+        "--duration-s",
+        "0.05",
+        "--json",
+    ];
+    let out = common::run(&args);
+    assert!(
+        out.code == 0 || out.code == 1,
+        "{}{}",
+        out.stdout,
+        out.stderr
+    );
+    let r = json(&out.stdout);
+    assert_eq!(
+        (r["random_cases"].as_u64(), r["seed"].as_u64()),
+        (Some(2), Some(11))
+    );
+    let cases = r["cases"].as_array().expect("cases");
+    let labels: Vec<&str> = cases.iter().filter_map(|c| c["label"].as_str()).collect();
+    assert_eq!(labels, ["random-0", "random-1"]);
+    for case in cases {
+        let rpm = case["drop_speed_rpm"].as_f64().expect("a drawn speed");
+        assert!((10_000.0..=20_000.0).contains(&rpm), "{case}");
+        for model in ["high_fidelity", "reduced"] {
+            let end = case[model]["final_spin_speed_rpm"].as_f64().expect("speed");
+            assert!(
+                (end / rpm - 1.0).abs() < 0.02,
+                "{model}: {end} rpm after {rpm}: {case}"
+            );
+        }
+    }
+    let table = common::run(&args[..args.len() - 1]);
+    assert!(table.stdout.contains("random-1: "), "{}", table.stdout);
+}
+
 /// The reduced model against the high-fidelity drop on the paper's soft-support case (section 8:
 /// outer race on the 1e8 N/m squirrel cage, 0.3 mm gap, 20,000 rpm, the default 1 s drop): the
 /// peak contact force within 15%, the largest penetration within 10%, the life in drops within
