@@ -1,16 +1,17 @@
 //! `touchdown validate-reduced`: the reduced real-time model against the high-fidelity drop on
 //! the same cases ([`crate::sim::validation`]), in parallel, as a table or JSON.
 
+use std::collections::HashMap;
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::drop::drops_of;
 use super::{CliError, in_parallel, job_count, print_stdout};
-use crate::config::{BallDynamics, SupportKind};
-use crate::sim::ensemble::{DEFAULT_ANGLES, Ensemble, angles_deg};
+use crate::config::{BallDynamics, MachineConfig, RtConfig, SupportKind};
+use crate::sim::ensemble::{DEFAULT_ANGLES, Ensemble, Figures, angles_deg};
 use crate::sim::validation::{
     CaseSet, Comparison, FORCE_TOLERANCE, LIFE_FACTOR, PENETRATION_TOLERANCE, PhasedDrop,
     ValidationError, case_config, cases, compare, random_cases, run_phased_drop,
@@ -69,9 +70,62 @@ pub struct ValidateArgs {
     /// medians over them are compared (a drop's whirl-onset peak depends on that angle).
     #[arg(long, value_name = "K", default_value_t = DEFAULT_ANGLES)]
     pub phases: usize,
+    /// A report of an earlier `validate-reduced --json`: where a case's configuration (but its
+    /// name and [rt] section) and rotor angle match one of its drops, that drop's high-fidelity
+    /// figures are reused and only the reduced model runs. Made by the same version of the
+    /// high fidelity, it gives the same verdicts in a fraction of the time.
+    #[arg(long, value_name = "REPORT.json")]
+    pub reference: Option<PathBuf>,
     /// One JSON object on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// What a case's high-fidelity drops depend on: its configuration but its name and the
+/// real-time section, as FNV-1a 64 of its JSON.
+fn high_fidelity_key(config: &MachineConfig) -> String {
+    let mut c = config.clone();
+    c.name.clear();
+    c.rt = RtConfig::default();
+    let json = serde_json::to_string(&c).unwrap_or_default();
+    format!("{:016x}", crate::sweep::fnv1a_64(json.as_bytes()))
+}
+
+/// The high-fidelity drops of a reference report by case key and rotor angle (its bits).
+type ReferenceDrops = HashMap<(String, u64), (Figures, f64)>;
+
+/// Reads the high-fidelity drops of a `validate-reduced --json` report.
+fn read_reference(path: &Path) -> Result<ReferenceDrops, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|cause| CliError::Read {
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    let bad = |reason: String| CliError::Usage {
+        option: "--reference",
+        reason: format!("{}: {reason}", path.display()),
+    };
+    let report: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| bad(format!("not JSON: {e}")))?;
+    let cases = report["cases"]
+        .as_array()
+        .ok_or_else(|| bad("no \"cases\" array: not a validate-reduced --json report".into()))?;
+    let mut drops = ReferenceDrops::new();
+    for (k, case) in cases.iter().enumerate() {
+        let Some(key) = case["high_fidelity_key"].as_str() else {
+            return Err(bad(format!("case {k} has no high_fidelity_key")));
+        };
+        for (d, drop) in case["drops"].as_array().into_iter().flatten().enumerate() {
+            let at = |field: &str| format!("case {k} ({key}), drop {d}: {field}");
+            let phase_deg = drop["phase_deg"]
+                .as_f64()
+                .ok_or_else(|| bad(at("no phase_deg")))?;
+            let figures: Figures = serde_json::from_value(drop["high_fidelity"].clone())
+                .map_err(|e| bad(at(&format!("high_fidelity: {e}"))))?;
+            let wall_s = drop["high_fidelity_wall_s"].as_f64().unwrap_or(0.0);
+            drops.insert((key.to_string(), phase_deg.to_bits()), (figures, wall_s));
+        }
+    }
+    Ok(drops)
 }
 
 /// Runs `touchdown validate-reduced`; exits 1 when a case disagrees.
@@ -99,12 +153,20 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
         .iter()
         .map(|c| case_config(&config, c))
         .collect::<Result<Vec<_>, _>>()?;
+    let keys: Vec<String> = case_configs.iter().map(high_fidelity_key).collect();
+    let reference = match &args.reference {
+        Some(path) => read_reference(path)?,
+        None => ReferenceDrops::new(),
+    };
     let runs: Vec<(usize, f64)> = (0..cases.len())
         .flat_map(|i| phases.iter().map(move |&p| (i, p)))
         .collect();
     let jobs = job_count(args.jobs, runs.len());
     let results = in_parallel(&runs, jobs, |&(i, phase_deg)| {
-        run_phased_drop(&case_configs[i], &cases[i], phase_deg)
+        let given = reference
+            .get(&(keys[i].clone(), phase_deg.to_bits()))
+            .copied();
+        run_phased_drop(&case_configs[i], &cases[i], phase_deg, given)
     });
     let mut drops: Vec<Vec<PhasedDrop>> = cases.iter().map(|_| Vec::new()).collect();
     for (&(i, phase_deg), r) in runs.iter().zip(results) {
@@ -133,8 +195,17 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
     let done: Vec<Comparison> = cases
         .iter()
         .zip(drops)
-        .map(|(case, d)| compare(case, d))
+        .zip(&keys)
+        .map(|((case, d), key)| Comparison {
+            high_fidelity_key: key.clone(),
+            ..compare(case, d)
+        })
         .collect();
+    let reused = done
+        .iter()
+        .flat_map(|c| &c.drops)
+        .filter(|d| d.high_fidelity_reused)
+        .count();
     let pass = done.iter().all(|c| c.pass);
     if args.json {
         #[derive(Serialize)]
@@ -147,6 +218,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             phases: usize,
             random_cases: usize,
             seed: u64,
+            high_fidelity_drops_reused: usize,
             high_fidelity_balls: BallDynamics,
             pass: bool,
             cases: &'a [Comparison],
@@ -160,6 +232,7 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             phases: phases.len(),
             random_cases: args.random,
             seed: args.seed,
+            high_fidelity_drops_reused: reused,
             high_fidelity_balls: drop.balls,
             pass,
             cases: &done,
@@ -179,6 +252,14 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
             FORCE_TOLERANCE * 100.0,
             PENETRATION_TOLERANCE * 100.0
         );
+        if let Some(path) = &args.reference {
+            let _ = writeln!(
+                t,
+                "high-fidelity drops reused from {}: {reused} of {}\n",
+                path.display(),
+                runs.len()
+            );
+        }
         if drop.balls == BallDynamics::QuasiStatic {
             let _ = writeln!(
                 t,

@@ -3,7 +3,7 @@
 //! case is bistable (the same case whirls at some angles and not at others), so one drop
 //! cannot show a case's whirl; `study`, `sweep` and `validate-reduced` summarize every case so.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::sim::trace::DropSummary;
 
@@ -39,8 +39,9 @@ pub fn median(mut values: Vec<f64>) -> Option<f64> {
     }
 }
 
-/// The scalar figures of one drop that cases are summarized and compared on.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// The scalar figures of one drop that cases are summarized and compared on (read back from a
+/// report as `validate-reduced --reference` does).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Figures {
     /// Peak rotor–inner-race contact force.
     pub max_contact_force_n: f64,

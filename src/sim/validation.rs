@@ -168,10 +168,12 @@ pub struct PhasedDrop {
     pub reduced_steps: u64,
     /// Its contact substeps over all steps.
     pub reduced_substeps: u64,
-    /// Wall time of the high-fidelity drop.
+    /// Wall time of the high-fidelity drop (of the reference's, when reused).
     pub high_fidelity_wall_s: f64,
     /// Wall time of the reduced drop.
     pub reduced_wall_s: f64,
+    /// The high-fidelity figures came from a reference report, not from a drop of this run.
+    pub high_fidelity_reused: bool,
 }
 
 /// A case's drops in both models and the agreement of their medians.
@@ -205,6 +207,10 @@ pub struct Comparison {
     pub reduced_wall_s: f64,
     /// Each drop.
     pub drops: Vec<PhasedDrop>,
+    /// What the case's high-fidelity drops depend on, as the caller identifies it (empty when
+    /// it does not): a later run may reuse them where it matches.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub high_fidelity_key: String,
 }
 
 /// The cases of `set` on `config` (the damper's at its configured clearance and at the paper's).
@@ -264,11 +270,14 @@ pub fn case_config(config: &MachineConfig, case: &Case) -> Result<MachineConfig,
     config.overridden(&overrides)
 }
 
-/// One drop of a case (`config` from [`case_config`]) in both models, at `phase_deg`.
+/// One drop of a case (`config` from [`case_config`]) in both models, at `phase_deg`; with
+/// `reference` (a high-fidelity drop of the same case and angle, with its wall time), the
+/// reduced model's alone, compared with it.
 pub fn run_phased_drop(
     config: &MachineConfig,
     case: &Case,
     phase_deg: f64,
+    reference: Option<(Figures, f64)>,
 ) -> Result<PhasedDrop, ValidationError> {
     let failed = |cause| ValidationError::Drop {
         case: case.label.clone(),
@@ -278,19 +287,26 @@ pub fn run_phased_drop(
     let mut config = config.clone();
     let drop = config.drop.clone().ok_or(ValidationError::NoDrop)?;
     config.rotor.turn_unbalances(phase_deg);
-    let started = Instant::now();
-    let hf = run_drop(&config, &drop, DropModel::HighFidelity, |_, _| true).map_err(failed)?;
-    let high_fidelity_wall_s = started.elapsed().as_secs_f64();
+    let (high_fidelity, high_fidelity_wall_s) = match reference {
+        Some(given) => given,
+        None => {
+            let started = Instant::now();
+            let hf =
+                run_drop(&config, &drop, DropModel::HighFidelity, |_, _| true).map_err(failed)?;
+            (Figures::from(&hf), started.elapsed().as_secs_f64())
+        }
+    };
     let started = Instant::now();
     let (reduced, run): (DropSummary, ReducedRun) = reduced_drop(&config, &drop).map_err(failed)?;
     Ok(PhasedDrop {
         phase_deg,
-        high_fidelity: Figures::from(&hf),
+        high_fidelity,
         reduced: Figures::from(&reduced),
         reduced_steps: run.steps,
         reduced_substeps: run.substeps,
         high_fidelity_wall_s,
         reduced_wall_s: started.elapsed().as_secs_f64(),
+        high_fidelity_reused: reference.is_some(),
     })
 }
 
@@ -326,6 +342,7 @@ pub fn compare(case: &Case, drops: Vec<PhasedDrop>) -> Comparison {
         high_fidelity,
         reduced,
         drops,
+        high_fidelity_key: String::new(),
     }
 }
 
@@ -367,6 +384,7 @@ mod tests {
             reduced_substeps: 20,
             high_fidelity_wall_s: 1.0,
             reduced_wall_s: 0.1,
+            high_fidelity_reused: false,
         };
         let c = compare(
             &case,

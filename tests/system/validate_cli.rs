@@ -106,7 +106,8 @@ fn validate_reduced_drops_each_case_at_several_rotor_angles() {
 
 /// Issue 21, 1: `--random N --seed S` runs N drawn cases (the draw's seeding is a unit test of
 /// `sim::validation`), each dropped with what it draws: both models end a 50 ms drop near the
-/// drawn drop speed, and the table says what each case set.
+/// drawn drop speed, and the table says what each case set. `--reference REPORT` reuses the
+/// report's high-fidelity drops where the case and angle match, and runs the others.
 #[test]
 fn validate_reduced_draws_seeded_random_cases_and_runs_them_as_drawn() {
     let args = [
@@ -147,8 +148,52 @@ fn validate_reduced_draws_seeded_random_cases_and_runs_them_as_drawn() {
             );
         }
     }
-    let table = common::run(&args[..args.len() - 1]);
+    // The report as a reference: the table's run reuses both high-fidelity drops; at two
+    // angles, the 0° drops are reused and the 180° ones run.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let reference = dir.path().join("reference.json");
+    std::fs::write(&reference, &out.stdout).expect("write the reference");
+    let reference = reference.to_str().expect("UTF-8 path");
+    let mut with_reference = args[..args.len() - 1].to_vec();
+    with_reference.extend(["--reference", reference]);
+    let table = common::run(&with_reference);
     assert!(table.stdout.contains("random-1: "), "{}", table.stdout);
+    assert!(
+        table.stdout.contains("high-fidelity drops reused from")
+            && table.stdout.contains(": 2 of 2"),
+        "{}",
+        table.stdout
+    );
+    let mut two_angles = with_reference.clone();
+    two_angles.extend(["--json"]);
+    let phases = two_angles
+        .iter()
+        .position(|a| *a == "--phases")
+        .expect("--phases")
+        + 1;
+    two_angles[phases] = "2";
+    let again = json(&common::run(&two_angles).stdout);
+    assert_eq!(again["high_fidelity_drops_reused"], 2, "{again}");
+    for (k, case) in again["cases"].as_array().expect("cases").iter().enumerate() {
+        let drops = case["drops"].as_array().expect("drops");
+        assert_eq!(drops[0]["high_fidelity_reused"], true);
+        assert_eq!(drops[1]["high_fidelity_reused"], false);
+        assert_eq!(
+            drops[0]["high_fidelity"],
+            cases[k]["drops"][0]["high_fidelity"]
+        );
+        assert_eq!(case["high_fidelity_key"], cases[k]["high_fidelity_key"]);
+    }
+    let garbage = dir.path().join("garbage.json");
+    std::fs::write(&garbage, "[drop]\n").expect("write");
+    let garbage = garbage.to_str().expect("UTF-8 path");
+    let bad = common::run(&["validate-reduced", "--reference", garbage, "--phases", "1"]);
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    assert!(
+        bad.stderr.contains("--reference") && bad.stderr.contains("not JSON"),
+        "{}",
+        bad.stderr
+    );
 }
 
 /// The reduced model against the high-fidelity drop on the paper's soft-support case (section 8:
