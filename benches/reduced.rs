@@ -22,6 +22,26 @@ impl Outbox for Discard {
     fn thermal(&mut self, _: &ThermalSample) {}
 }
 
+/// The inputs of the levitated machine held at `speed_rad_s`, and of the same after the power
+/// is lost (the drop).
+fn levitating_and_unpowered(speed_rad_s: f64) -> (Inputs, Inputs) {
+    let on = Inputs {
+        powered: true,
+        amplifiers_enabled: true,
+        levitation_enabled: true,
+        drive_enabled: true,
+        speed_setpoint_rad_s: speed_rad_s,
+        brake: false,
+    };
+    let off = Inputs {
+        powered: false,
+        amplifiers_enabled: false,
+        drive_enabled: false,
+        ..on
+    };
+    (on, off)
+}
+
 fn bench(c: &mut Criterion) {
     let Ok(config) = MachineConfig::paper() else {
         eprintln!("the paper machine does not load");
@@ -37,26 +57,13 @@ fn bench(c: &mut Criterion) {
         eprintln!("cannot levitate");
         return;
     };
-    let on = Inputs {
-        powered: true,
-        amplifiers_enabled: true,
-        levitation_enabled: true,
-        drive_enabled: true,
-        speed_setpoint_rad_s: speed,
-        brake: false,
-    };
+    let (on, off) = levitating_and_unpowered(speed);
     let mut out = Outputs::default();
     let mut state = levitated.clone();
     c.bench_function("reduced_step_levitated", |b| {
         b.iter(|| model.step(black_box(&mut state), &on, &mut out))
     });
     // Power lost, 0.3 s on: the rotor whirls on its auxiliary bearings.
-    let off = Inputs {
-        powered: false,
-        amplifiers_enabled: false,
-        drive_enabled: false,
-        ..on
-    };
     let mut coasting = levitated;
     for _ in 0..3000 {
         if model.step(&mut coasting, &off, &mut out).is_err() {
@@ -129,20 +136,7 @@ fn whole_drop(_: &mut Criterion) {
     let Ok(mut state) = model.levitated(speed) else {
         return;
     };
-    let on = Inputs {
-        powered: true,
-        amplifiers_enabled: true,
-        levitation_enabled: true,
-        drive_enabled: true,
-        speed_setpoint_rad_s: speed,
-        brake: false,
-    };
-    let off = Inputs {
-        powered: false,
-        amplifiers_enabled: false,
-        drive_enabled: false,
-        ..on
-    };
+    let (on, off) = levitating_and_unpowered(speed);
     let mut out = Outputs::default();
     let steps_per_s = (1.0 / model.step_s()).round() as usize;
     let mut times_us: [Vec<f64>; 2] = [Vec::new(), Vec::new()];

@@ -84,6 +84,17 @@ impl BallSetRows {
 }
 
 impl ReducedModel {
+    /// [`ball_set`](Self::ball_set) of a bearing's races as they are in its state.
+    pub(super) fn ball_set_of(&self, bs: &BearingState) -> BallSetForce {
+        self.ball_set(
+            bs.inner_xy_m,
+            bs.inner_v_m_s,
+            bs.outer_xy_m,
+            bs.outer_v_m_s,
+            bs.inner_speed_rad_s,
+        )
+    }
+
     /// The ball set between an inner race and its outer race: the radial load along the races'
     /// offset with its radial damping, and the rolling damping D = ½ H (c_r ω_i − φ̇)² of the
     /// load direction turning at φ̇ against the cage at c_r ω_i, which pushes the inner race

@@ -405,16 +405,8 @@ impl ReducedModel {
         // Substeps: fine where a journal is in contact or may reach it within the step, or an
         // inner race rings on its ball set beyond the contact substep's ω·h.
         // The ball sets at the step's start, for the check and the drag torques.
-        let balls: [BallSetForce; BEARINGS] = std::array::from_fn(|b| {
-            let bs = &state.bearings[b];
-            self.ball_set(
-                bs.inner_xy_m,
-                bs.inner_v_m_s,
-                bs.outer_xy_m,
-                bs.outer_v_m_s,
-                bs.inner_speed_rad_s,
-            )
-        });
+        let balls: [BallSetForce; BEARINGS] =
+            std::array::from_fn(|b| self.ball_set_of(&state.bearings[b]));
         let free_h = dt / self.free_substeps as f64;
         let near = (0..BEARINGS).any(|b| {
             let (g, closing) = self.gap_and_closing(state, b);
@@ -634,13 +626,7 @@ impl ReducedModel {
                     Some(given) => given[b],
                     None => self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s),
                 },
-                self.ball_set(
-                    bs.inner_xy_m,
-                    bs.inner_v_m_s,
-                    bs.outer_xy_m,
-                    bs.outer_v_m_s,
-                    bs.inner_speed_rad_s,
-                ),
+                self.ball_set_of(bs),
             )
         });
         // Friction coefficient of the substep, implicit in the slip (see the module
@@ -864,7 +850,7 @@ impl ReducedModel {
         }
         let bs = state.bearings[b];
         let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
-        let balls = self.ball_set(bs.inner_xy_m, bs.inner_v_m_s, x, v, bs.inner_speed_rad_s);
+        let balls = self.ball_set_of(&bs);
         let m = self.outer_mass_kg;
         let mut mass = [[m, 0.0], [0.0, m]];
         let mut damping = [[0.0; 2]; 2];
