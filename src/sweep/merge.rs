@@ -119,6 +119,16 @@ fn columns() -> Vec<Column> {
             ),*]
         };
     }
+    // An array of the three phases (impact, spin-up, sustained) as three columns.
+    macro_rules! windows {
+        ($($key:literal => $impact:literal, $spin_up:literal, $sustained:literal),*) => {
+            vec![$(
+                Column { name: $impact, value: |s| element(s, $key, 0) },
+                Column { name: $spin_up, value: |s| element(s, $key, 1) },
+                Column { name: $sustained, value: |s| element(s, $key, 2) }
+            ),*]
+        };
+    }
     let mut c = plain!(
         "max_penetration_um",
         "max_contact_force_n",
@@ -137,32 +147,12 @@ fn columns() -> Vec<Column> {
         "backward_whirl_fraction",
         "max_contact_force_at_s"
     );
-    c.extend([
-        Column {
-            name: "impact_max_contact_force_n",
-            value: |s| element(s, "window_max_contact_force_n", 0),
-        },
-        Column {
-            name: "spin_up_max_contact_force_n",
-            value: |s| element(s, "window_max_contact_force_n", 1),
-        },
-        Column {
-            name: "sustained_max_contact_force_n",
-            value: |s| element(s, "window_max_contact_force_n", 2),
-        },
-        Column {
-            name: "impact_damage_share",
-            value: |s| element(s, "window_damage_share", 0),
-        },
-        Column {
-            name: "spin_up_damage_share",
-            value: |s| element(s, "window_damage_share", 1),
-        },
-        Column {
-            name: "sustained_damage_share",
-            value: |s| element(s, "window_damage_share", 2),
-        },
-    ]);
+    c.extend(windows!(
+        "window_max_contact_force_n" => "impact_max_contact_force_n",
+            "spin_up_max_contact_force_n", "sustained_max_contact_force_n",
+        "window_damage_share" => "impact_damage_share", "spin_up_damage_share",
+            "sustained_damage_share"
+    ));
     c.extend(range!(
         "max_penetration_um_range" => "max_penetration_um_min", "max_penetration_um_max",
         "max_contact_force_n_range" => "max_contact_force_n_min", "max_contact_force_n_max",
