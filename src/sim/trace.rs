@@ -253,8 +253,8 @@ pub struct DropWindows {
     pub sustained_max_contact_force_n: f64,
     /// Miner damage (eq. 57) that the cycles of each phase do to the segment that sets the
     /// drop's life (the weakest segment of the weaker race), each phase's history counted on
-    /// its own: impact, spin-up, sustained. Their sum falls short of the segment's
-    /// `damage_per_drop` by the cycles that span two phases (`damage_unsplit_per_drop`).
+    /// its own: impact, spin-up, sustained. Their sum differs from the segment's whole
+    /// damage (`damage_unsplit_per_drop`) by the cycles that span two phases.
     pub damage_per_drop: [f64; 3],
     /// That segment's damage per drop, its history counted whole (eq. 57).
     pub damage_unsplit_per_drop: f64,
