@@ -25,14 +25,7 @@ impl Outbox for Discard {
 /// The inputs of the levitated machine held at `speed_rad_s`, and of the same after the power
 /// is lost (the drop).
 fn levitating_and_unpowered(speed_rad_s: f64) -> (Inputs, Inputs) {
-    let on = Inputs {
-        powered: true,
-        amplifiers_enabled: true,
-        levitation_enabled: true,
-        drive_enabled: true,
-        speed_setpoint_rad_s: speed_rad_s,
-        brake: false,
-    };
+    let on = Inputs::levitating(speed_rad_s);
     let off = Inputs {
         powered: false,
         amplifiers_enabled: false,

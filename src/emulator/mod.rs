@@ -201,14 +201,7 @@ impl Emulator {
         let mut emulator = Self {
             model,
             state,
-            inputs: Inputs {
-                powered: true,
-                amplifiers_enabled: true,
-                levitation_enabled: true,
-                drive_enabled: true,
-                speed_setpoint_rad_s: speed_rad_s,
-                brake: false,
-            },
+            inputs: Inputs::levitating(speed_rad_s),
             timeline: scenario.events.clone(),
             next_event: 0,
             out: Outputs::default(),

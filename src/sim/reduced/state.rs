@@ -29,6 +29,19 @@ impl Inputs {
         speed_setpoint_rad_s: 0.0,
         brake: false,
     };
+
+    /// Powered, amplifiers and levitation on, the drive holding `speed_rad_s`: the levitated
+    /// machine's inputs.
+    pub fn levitating(speed_rad_s: f64) -> Self {
+        Self {
+            powered: true,
+            amplifiers_enabled: true,
+            levitation_enabled: true,
+            drive_enabled: true,
+            speed_setpoint_rad_s: speed_rad_s,
+            brake: false,
+        }
+    }
 }
 
 /// One auxiliary bearing's state.
