@@ -11,9 +11,10 @@
 //! 4. [`sim`], [`scenario`]: drops and analyses built from the models; scenario timelines.
 //! 5. [`emulator`]: the emulated machine as the solver steps it, its records and the verdict.
 //! 6. [`log`], [`rig`]: MCAP logs and candump; the reference AMB supervisor.
-//! 7. [`runtime`]: a run's threads, the CAN bridge and shared memory.
-//! 8. [`replay`], [`sweep`]: logged runs replayed and verified; design sweeps.
-//! 9. [`cli`]: the command line.
+//! 7. [`live`]: the live view over the Foxglove WebSocket protocol, of a run or a log.
+//! 8. [`runtime`]: a run's threads, the CAN bridge and shared memory.
+//! 9. [`replay`], [`sweep`]: logged runs replayed and verified; design sweeps.
+//! 10. [`cli`]: the command line.
 
 #![deny(missing_docs)]
 
@@ -21,6 +22,7 @@ pub mod can;
 pub mod cli;
 pub mod config;
 pub mod emulator;
+pub mod live;
 pub mod log;
 pub mod model;
 pub mod plot;

@@ -108,9 +108,15 @@ pub struct Chart {
     pub y_range: Option<(f64, f64)>,
 }
 
+/// Points past which a line series is drawn one pixel wide.
+const DENSE_POINTS: usize = 2000;
+
 /// Tick label with no more digits than it needs.
 fn tick(v: f64) -> String {
-    if v == 0.0 || v.abs() >= 100.0 {
+    // A tick at zero that rounding moved off it (-2.8e-17) is zero.
+    if v.abs() < 1e-12 {
+        "0".to_string()
+    } else if v.abs() >= 100.0 {
         format!("{v:.0}")
     } else if v.abs() >= 0.01 {
         let s = format!("{v:.3}");
@@ -181,8 +187,13 @@ impl Chart {
                 .copied()
                 .filter(|(x, y)| x.is_finite() && y.is_finite());
             let drawn = match s.mark {
+                // A thick polyline's miter joins overshoot at spikes narrower than a pixel (a
+                // force of 0 drawn at -2 kN): a dense series is drawn one pixel wide.
                 Mark::Line => chart
-                    .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                    .draw_series(LineSeries::new(
+                        pts,
+                        color.stroke_width(if s.points.len() > DENSE_POINTS { 1 } else { 2 }),
+                    ))
                     .map_err(|e| draw_err(&e))?,
                 Mark::Reference => chart
                     .draw_series(LineSeries::new(pts, BLACK.mix(0.5).stroke_width(1)))

@@ -13,7 +13,7 @@ use crate::config::{ConfigError, MachineConfig, Source};
 use crate::emulator::verdict::Status;
 use crate::log::run_log::RunMeta;
 use crate::rig::controller::Fault;
-use crate::runtime::run::{CanBus, RunError, RunOptions, RunReport, run};
+use crate::runtime::run::{CanBus, RunError, RunOptions, RunReport, run_with_live};
 use crate::scenario::Scenario;
 
 /// Arguments of `touchdown emulate`.
@@ -34,6 +34,9 @@ pub struct EmulateArgs {
     /// Solver rate, overriding rt.rate_hz.
     #[arg(long, value_name = "R")]
     pub rate_hz: Option<f64>,
+    /// Log the state every N solver steps, overriding rt.log_every_steps (1: every step).
+    #[arg(long, value_name = "N")]
+    pub log_every_steps: Option<u32>,
     /// Run the same loop on the virtual clock, as fast as the CPU allows.
     #[arg(long)]
     pub virtual_time: bool,
@@ -64,7 +67,57 @@ pub struct EmulateArgs {
     /// late-shutdown[:MS] (default 20 ms), stopped-heartbeat[:S] (default 0.1 s).
     #[arg(long, value_name = "FAULT", default_value = "none", value_parser = parse_fault)]
     pub fault: FaultArg,
+    /// Serve the run live over the Foxglove WebSocket protocol at ADDR (host:port, port 0 for a
+    /// free one) [default ADDR: 127.0.0.1:8765]. Open it in Foxglove with the layout
+    /// configs/foxglove/touchdown.json.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
+    pub live: Option<String>,
+    #[command(flatten)]
+    pub live_options: LiveArgs,
 }
+
+/// Options of the live view (`--live`), shared by `emulate` and `replay`.
+#[derive(Debug, Clone, Args)]
+pub struct LiveArgs {
+    /// Rate of the live view's state channels (rotor, contacts, damper, thermal, timing, CAN);
+    /// events and commands all go.
+    #[arg(long, value_name = "R", default_value_t = 1000.0)]
+    pub live_rate_hz: f64,
+    /// Rate of the live view's 3-D scenes.
+    #[arg(long, value_name = "R", default_value_t = 30.0)]
+    pub live_scene_hz: f64,
+    /// Wait up to S for a client to subscribe before the run (or the replay) starts.
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    pub live_wait_s: f64,
+    /// Messages each client's outbox holds; past it the oldest are dropped.
+    #[arg(long, value_name = "N", default_value_t = 4096)]
+    pub live_backlog: usize,
+}
+
+impl LiveArgs {
+    /// The view's options at `addr`.
+    pub fn options(&self, addr: &str) -> Result<crate::live::LiveOptions, CliError> {
+        if !(self.live_wait_s.is_finite() && self.live_wait_s >= 0.0) {
+            return Err(CliError::Usage {
+                option: "--live-wait-s",
+                reason: format!(
+                    "{} is not a non-negative number of seconds",
+                    self.live_wait_s
+                ),
+            });
+        }
+        Ok(crate::live::LiveOptions {
+            addr: addr.to_string(),
+            state_rate_hz: self.live_rate_hz,
+            scene_rate_hz: self.live_scene_hz,
+            backlog: self.live_backlog,
+            ..Default::default()
+        })
+    }
+}
+
+/// How long `emulate --live` keeps serving after the run, so clients get its last messages.
+const LIVE_LINGER: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// Which controller `emulate` runs in-process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -137,9 +190,21 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
         check_output("--junit", path)?;
     }
     let base = MachineConfig::load_or_paper(args.config.as_deref())?;
-    let mut config = match args.rate_hz {
-        Some(r) => base.overridden(&[Override::new("--rate-hz", "rt.rate_hz", &r)?])?,
-        None => base,
+    let mut overrides = Vec::new();
+    if let Some(r) = args.rate_hz {
+        overrides.push(Override::new("--rate-hz", "rt.rate_hz", &r)?);
+    }
+    if let Some(n) = args.log_every_steps {
+        overrides.push(Override::new(
+            "--log-every-steps",
+            "rt.log_every_steps",
+            &n,
+        )?);
+    }
+    let mut config = if overrides.is_empty() {
+        base
+    } else {
+        base.overridden(&overrides)?
     };
     // Leaving the real-time class, locking and spinning out is valid in any configuration.
     if args.no_realtime {
@@ -223,13 +288,47 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
         publish: !args.no_publish,
         can,
     };
-    let (report, fault) = match run(&config, &scenario, &options) {
+    let live = match &args.live {
+        Some(addr) => {
+            let server = crate::live::LiveServer::start(
+                &args.live_options.options(addr)?,
+                &crate::live::run_log_channels(),
+                None,
+            )?;
+            eprintln!(
+                "touchdown: live view on {}: in Foxglove, Open connection > Foxglove WebSocket; layout configs/foxglove/touchdown.json",
+                server.url()
+            );
+            let wait = args.live_options.live_wait_s;
+            if wait > 0.0
+                && !server.wait_for_subscriber(
+                    std::time::Duration::from_secs_f64(wait),
+                    std::time::Duration::from_millis(200),
+                )
+            {
+                eprintln!("touchdown: no live client subscribed within {wait} s: running anyway");
+            }
+            Some(server)
+        }
+        None => None,
+    };
+    let (mut report, fault) = match run_with_live(&config, &scenario, &options, live.as_ref()) {
         Ok(r) => (r, None),
         // A fault after the start still has its report: printed, then the fault is the error.
         Err(RunError::Stopped { cause, report }) => (*report, Some(cause.to_string())),
         Err(RunError::Log(e)) => return Err(CliError::Log(e)),
         Err(other) => return Err(CliError::Failed(other.to_string())),
     };
+    if let Some(mut server) = live {
+        if let Some(v) = report
+            .verdict
+            .as_ref()
+            .and_then(|v| serde_json::to_value(v).ok())
+        {
+            server.publish_verdict(&v, report.sim_time_s);
+        }
+        report.live = Some(server.finish(LIVE_LINGER));
+    }
     for w in &report.realtime_warnings {
         eprintln!("touchdown: warning: {w}");
     }
@@ -439,5 +538,24 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
             r.shm.published, r.shm.dropped
         );
     }
+    if let Some(l) = &r.live {
+        let _ = writeln!(t, "{}", live_text(l));
+    }
     t
+}
+
+/// One line on the live view.
+pub fn live_text(l: &crate::live::LiveReport) -> String {
+    format!(
+        "live view: {}: {} client(s), {} subscription(s); {} of {} messages published ({} decimated), {} scene updates; {} full-outbox report(s) (outbox {} messages)",
+        l.url,
+        l.clients,
+        l.subscriptions,
+        l.published,
+        l.offered,
+        l.decimated,
+        l.scenes,
+        l.outbox_full_reports,
+        l.backlog
+    )
 }

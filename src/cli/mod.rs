@@ -108,6 +108,12 @@ pub enum CliError {
     /// A command-line value makes the configuration invalid.
     #[error(transparent)]
     Override(#[from] crate::config::overrides::OverrideError),
+    /// The live view could not start: a bad address or rate, or a port that is taken.
+    #[error(transparent)]
+    Live(#[from] crate::live::LiveError),
+    /// A live replay failed.
+    #[error(transparent)]
+    Playback(#[from] crate::live::playback::PlaybackError),
     /// A command-line value is out of range.
     #[error("{option}: {reason}")]
     Usage {
@@ -220,6 +226,13 @@ impl CliError {
             CliError::Verify(crate::replay::verify::VerifyError::Incomplete { .. }) => 2,
             CliError::Verify(crate::replay::verify::VerifyError::Log(e)) if e.is_bad_input() => 2,
             CliError::Log(e) if e.is_bad_input() => 2,
+            CliError::Live(_) => 2,
+            CliError::Playback(crate::live::playback::PlaybackError::Log(e))
+                if e.is_bad_input() =>
+            {
+                2
+            }
+            CliError::Playback(_) => 2,
             CliError::Read { .. } => 2,
             CliError::Recover(
                 crate::log::recover::RecoverError::Incomplete { .. }

@@ -8,6 +8,7 @@ use clap::Args;
 use super::CliError;
 use crate::log::drop_log::{TOPIC_CONTACT, TOPIC_ROTOR, TOPIC_THERMAL};
 use crate::log::read::{LoggedMessage, read_topics};
+use crate::log::run_log::TOPIC_EVENTS;
 use crate::plot::{Chart, Mark, Series};
 
 /// Arguments of `touchdown plot`.
@@ -25,10 +26,20 @@ fn number(v: &serde_json::Value, key: &str) -> Option<f64> {
     v.get(key).and_then(serde_json::Value::as_f64)
 }
 
-fn bearing_series(messages: &[LoggedMessage], array: &str, key: &str) -> Vec<Vec<(f64, f64)>> {
+/// Seconds of log time `t_ns` after `t0_ns` (negative before it).
+fn since(t_ns: u64, t0_ns: u64) -> f64 {
+    (t_ns as f64 - t0_ns as f64) * 1e-9
+}
+
+fn bearing_series(
+    messages: &[LoggedMessage],
+    array: &str,
+    key: &str,
+    t0_ns: u64,
+) -> Vec<Vec<(f64, f64)>> {
     let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
     for m in messages {
-        let t = m.log_time_ns as f64 * 1e-9;
+        let t = since(m.log_time_ns, t0_ns);
         let Some(items) = m.value.get(array).and_then(serde_json::Value::as_array) else {
             continue;
         };
@@ -191,8 +202,16 @@ fn plot_run(
     written: &mut Vec<PathBuf>,
     draw_each: bool,
 ) -> Result<RunSeries, CliError> {
-    let topics = read_topics(run, &[TOPIC_ROTOR, TOPIC_CONTACT, TOPIC_THERMAL])?;
+    let topics = read_topics(
+        run,
+        &[TOPIC_ROTOR, TOPIC_CONTACT, TOPIC_THERMAL, TOPIC_EVENTS],
+    )?;
     let rotor = &topics[TOPIC_ROTOR];
+    // A drop log starts at the power loss; a run log's time is shifted to its first.
+    let t0_ns = topics[TOPIC_EVENTS]
+        .iter()
+        .find(|e| e.value.get("kind").and_then(serde_json::Value::as_str) == Some("power_loss"))
+        .map_or(0, |e| e.log_time_ns);
     let contact = &topics[TOPIC_CONTACT];
     if rotor.is_empty() {
         return Err(CliError::Usage {
@@ -204,8 +223,8 @@ fn plot_run(
         });
     }
     let clearance_um = clearance_um(run)?;
-    let xs = bearing_series(rotor, "journals", "x_um");
-    let ys = bearing_series(rotor, "journals", "y_um");
+    let xs = bearing_series(rotor, "journals", "x_um", t0_ns);
+    let ys = bearing_series(rotor, "journals", "y_um", t0_ns);
     let stem = run
         .file_stem()
         .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
@@ -245,7 +264,7 @@ fn plot_run(
             written.push(path);
         }
     }
-    let forces = bearing_series(contact, "bearings", "contact_force_n");
+    let forces = bearing_series(contact, "bearings", "contact_force_n", t0_ns);
     let chart = Chart {
         title: format!("Rotor-inner race contact force: {stem}"),
         x_label: "time since power loss (s)".into(),
@@ -264,13 +283,13 @@ fn plot_run(
         points: rotor
             .iter()
             .filter_map(|m| {
-                number(&m.value, "spin_speed_rpm").map(|v| (m.log_time_ns as f64 * 1e-9, v))
+                number(&m.value, "spin_speed_rpm").map(|v| (since(m.log_time_ns, t0_ns), v))
             })
             .collect(),
         mark: Mark::Line,
         color: 0,
     }];
-    for (b, points) in bearing_series(contact, "bearings", "inner_speed_rpm")
+    for (b, points) in bearing_series(contact, "bearings", "inner_speed_rpm", t0_ns)
         .into_iter()
         .enumerate()
     {
@@ -294,7 +313,10 @@ fn plot_run(
         chart.draw_png(&path, 1100, 600)?;
         written.push(path);
     }
-    let temperatures = bearing_series(&topics[TOPIC_THERMAL], "bearings", "balls_c");
+    if draw_each && let Some(path) = whirl_chart(rotor, t0_ns, &stem, out)? {
+        written.push(path);
+    }
+    let temperatures = bearing_series(&topics[TOPIC_THERMAL], "bearings", "balls_c", t0_ns);
     if draw_each && !temperatures.is_empty() {
         let chart = Chart {
             title: format!("Ball temperature: {stem}"),
@@ -318,6 +340,74 @@ fn plot_run(
         orbits,
         forces,
     })
+}
+
+/// The whirl: each journal's orbit turns (logged as `orbit_turns`, unwrapped at the solver's
+/// rate) beside the rotor's spin turns, both from zero at the power loss. A journal that keeps
+/// pace with the spin whirls forward synchronously; a falling line is backward whirl. `None`
+/// for a log without orbit turns.
+fn whirl_chart(
+    rotor: &[LoggedMessage],
+    t0_ns: u64,
+    stem: &str,
+    out: &Path,
+) -> Result<Option<PathBuf>, CliError> {
+    let mut turns = bearing_series(rotor, "journals", "orbit_turns", t0_ns);
+    if turns.iter().all(Vec::is_empty) {
+        return Ok(None);
+    }
+    let at_zero = |points: &[(f64, f64)]| {
+        points
+            .iter()
+            .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
+            .map_or(0.0, |p| p.1)
+    };
+    for points in &mut turns {
+        let zero = at_zero(points);
+        points.iter_mut().for_each(|p| p.1 -= zero);
+    }
+    // The spin's turns by the trapezoidal rule over the logged speeds.
+    let mut spin = Vec::with_capacity(rotor.len());
+    let mut total = 0.0;
+    let mut last: Option<(f64, f64)> = None;
+    for m in rotor {
+        let Some(rpm) = number(&m.value, "spin_speed_rpm") else {
+            continue;
+        };
+        let t = since(m.log_time_ns, t0_ns);
+        if let Some((t_prev, rpm_prev)) = last {
+            total += 0.5 * (rpm + rpm_prev) / 60.0 * (t - t_prev);
+        }
+        last = Some((t, rpm));
+        spin.push((t, total));
+    }
+    let zero = at_zero(&spin);
+    spin.iter_mut().for_each(|p| p.1 -= zero);
+    let mut series = vec![Series {
+        label: "rotor spin".into(),
+        points: spin,
+        mark: Mark::Reference,
+        color: 0,
+    }];
+    for (b, points) in turns.into_iter().enumerate() {
+        series.push(Series {
+            label: format!("journal orbit at {}", name(b)),
+            points,
+            mark: Mark::Line,
+            color: b + 1,
+        });
+    }
+    let chart = Chart {
+        title: format!("Whirl: turns of the journal orbits and of the spin: {stem}"),
+        x_label: "time since power loss (s)".into(),
+        y_label: "turns since power loss".into(),
+        series,
+        x_range: None,
+        y_range: None,
+    };
+    let path = out.join(format!("{stem}-whirl.png"));
+    chart.draw_png(&path, 1100, 600)?;
+    Ok(Some(path))
 }
 
 /// The rotor–bearing radial clearance from the logged configuration.

@@ -7,13 +7,14 @@ use std::path::PathBuf;
 use clap::{ArgGroup, Args};
 
 use super::{CliError, print_stdout};
+use crate::live::playback::{self, PlaybackOptions};
 use crate::replay::send::{Schedule, SendReport, Settings, send};
 use crate::replay::verify::{VerifyReport, verify};
 use crate::rt::signal::StopFlag;
 
 /// Arguments of `touchdown replay`.
 #[derive(Debug, Args)]
-#[command(group(ArgGroup::new("mode").required(true).args(["can", "verify"])))]
+#[command(group(ArgGroup::new("mode").required(true).args(["can", "verify", "live"])))]
 pub struct ReplayArgs {
     /// The run log.
     #[arg(value_name = "RUN.mcap")]
@@ -32,6 +33,13 @@ pub struct ReplayArgs {
     /// its state channels with the logged ones byte for byte; exit 1 at a difference.
     #[arg(long)]
     pub verify: bool,
+    /// Serve the log over the Foxglove WebSocket protocol at ADDR (host:port) [default ADDR:
+    /// 127.0.0.1:8765], at its logged pace, with Foxglove's playback control (play, pause,
+    /// speed, seek), until SIGINT or SIGTERM.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR, conflicts_with_all = ["can", "verify"])]
+    pub live: Option<String>,
+    #[command(flatten)]
+    pub live_options: super::emulate::LiveArgs,
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -39,13 +47,14 @@ pub struct ReplayArgs {
 
 /// Runs `touchdown replay`.
 pub fn run(args: &ReplayArgs) -> Result<(), CliError> {
-    match &args.can {
-        Some(iface) => run_send(args, iface),
-        None => run_verify(args),
+    match (&args.can, &args.live) {
+        (Some(iface), _) => run_send(args, iface),
+        (None, Some(addr)) => run_live(args, addr),
+        (None, None) => run_verify(args),
     }
 }
 
-fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
+fn rate_of(args: &ReplayArgs) -> Result<f64, CliError> {
     let rate = args.rate.unwrap_or(1.0);
     if !(rate.is_finite() && rate > 0.0) {
         return Err(CliError::Usage {
@@ -53,6 +62,47 @@ fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
             reason: format!("{rate} is not a positive number"),
         });
     }
+    Ok(rate)
+}
+
+fn run_live(args: &ReplayArgs, addr: &str) -> Result<(), CliError> {
+    let options = PlaybackOptions {
+        rate: rate_of(args)?,
+        repeat: args.repeat,
+        wait_s: args.live_options.live_wait_s,
+    };
+    let live = args.live_options.options(addr)?;
+    let stop = StopFlag::register()
+        .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
+    let report = playback::serve(
+        &args.log,
+        &live,
+        &options,
+        || stop.is_set(),
+        |url| {
+            eprintln!(
+                "touchdown: replaying {} live on {url}: in Foxglove, Open connection > Foxglove WebSocket; layout configs/foxglove/touchdown.json; stop with Ctrl-C",
+                args.log.display()
+            )
+        },
+    )?;
+    print_stdout(&if args.json {
+        serde_json::to_string(&report).unwrap_or_default() + "\n"
+    } else {
+        format!(
+            "replayed {} live: {} messages over {:.3} s of log time, {} pass(es), {} seek(s)\n{}\n",
+            report.path,
+            report.messages,
+            (report.end_ns - report.start_ns) as f64 * 1e-9,
+            report.passes,
+            report.seeks,
+            super::emulate::live_text(&report.live)
+        )
+    })
+}
+
+fn run_send(args: &ReplayArgs, iface: &str) -> Result<(), CliError> {
+    let rate = rate_of(args)?;
     let schedule = Schedule::from_log(&args.log)?;
     let transport = super::can::can_interface(iface)?;
     let stop = StopFlag::register()

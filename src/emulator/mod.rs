@@ -629,6 +629,7 @@ impl Emulator {
             let j = self.model.journal_xy_m(st, b);
             s.journal_xy_m[b] = j;
             s.orbit_radius_m[b] = j[0].hypot(j[1]);
+            s.orbit_angle_rad[b] = self.tracker.orbit_angle_rad(b);
             s.penetration_m[b] = s.orbit_radius_m[b] - self.model.clearance_m();
             s.contact_force_n[b] = ob.contact_force_n;
             s.friction_force_n[b] = ob.friction_force_n;

@@ -65,6 +65,9 @@ pub struct StateSample {
     pub amb_force_n: [[f64; 2]; BEARINGS],
     /// Journal orbit radius |r| at each auxiliary bearing.
     pub orbit_radius_m: [f64; BEARINGS],
+    /// The journal's orbit angle unwrapped since the run began (the whirl tracker's,
+    /// [`crate::sim::trace::WhirlTracker::orbit_angle_rad`]): its slope is the whirl speed.
+    pub orbit_angle_rad: [f64; BEARINGS],
     /// |r| − clearance (positive in contact).
     pub penetration_m: [f64; BEARINGS],
     /// Rotor–inner-race normal force.

@@ -331,3 +331,83 @@ pub fn run_config(path: &Path) -> Result<crate::config::MachineConfig, LogError>
     )
     .map_err(|e| bad(e.to_string()))
 }
+
+/// A channel of a log file with its schema.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileChannel {
+    /// Topic.
+    pub topic: String,
+    /// Message encoding (`json` in touchdown's logs).
+    pub message_encoding: String,
+    /// Schema name, encoding and bytes (empty for a channel without a schema).
+    pub schema_name: String,
+    /// Schema encoding.
+    pub schema_encoding: String,
+    /// Schema.
+    pub schema: Vec<u8>,
+}
+
+/// A message of a log file: the index of its channel in [`LogContents::channels`], its log
+/// time and its bytes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelMessage {
+    /// Index into [`LogContents::channels`].
+    pub channel: usize,
+    /// Log time.
+    pub log_time_ns: u64,
+    /// The message bytes.
+    pub data: Vec<u8>,
+}
+
+/// Every channel of a log file and every message, in file order.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct LogContents {
+    /// The channels, in the order the file declares them.
+    pub channels: Vec<FileChannel>,
+    /// The messages.
+    pub messages: Vec<ChannelMessage>,
+}
+
+/// Reads every channel, schema and message of the MCAP file at `path`.
+pub fn read_contents(path: &Path) -> Result<LogContents, LogError> {
+    let bytes = std::fs::read(path).map_err(|cause| LogError::Io {
+        path: path.to_path_buf(),
+        cause,
+    })?;
+    let mut schemas: std::collections::BTreeMap<u16, (String, String, Vec<u8>)> =
+        std::collections::BTreeMap::new();
+    let mut out = LogContents::default();
+    for_each_record(path, &bytes, false, |record| {
+        match record {
+            mcap::records::Record::Schema { header, data } => {
+                schemas.insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            mcap::records::Record::Channel(c)
+                if !out.channels.iter().any(|k| k.topic == c.topic) =>
+            {
+                let (schema_name, schema_encoding, schema) =
+                    schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                out.channels.push(FileChannel {
+                    topic: c.topic,
+                    message_encoding: c.message_encoding,
+                    schema_name,
+                    schema_encoding,
+                    schema,
+                });
+            }
+            _ => {}
+        }
+        Ok(())
+    })?;
+    for_each_message(path, &bytes, |m| {
+        if let Some(channel) = out.channels.iter().position(|c| c.topic == m.topic) {
+            out.messages.push(ChannelMessage {
+                channel,
+                log_time_ns: m.log_time_ns,
+                data: m.data.to_vec(),
+            });
+        }
+        Ok(())
+    })?;
+    Ok(out)
+}

@@ -51,7 +51,7 @@ pub const TOPIC_COMMANDS: &str = "/ctrl/commands";
 /// Name of the logger thread.
 pub const LOGGER_THREAD_NAME: &str = "touchdown-logger";
 
-const SCHEMA_ROTOR: &str = r#"{"type":"object","title":"touchdown.RotorState","properties":{"step":{"type":"integer"},"time_s":{"type":"number"},"spin_speed_rpm":{"type":"number"},"spin_angle_rad":{"type":"number"},"journals":{"type":"array","items":{"type":"object","properties":{"x_um":{"type":"number"},"y_um":{"type":"number"},"orbit_radius_um":{"type":"number"},"penetration_um":{"type":"number"}}}},"amb":{"type":"array","items":{"type":"object","properties":{"x_um":{"type":"number"},"y_um":{"type":"number"},"current_x_a":{"type":"number"},"current_y_a":{"type":"number"},"force_x_n":{"type":"number"},"force_y_n":{"type":"number"}}}},"bus_voltage_v":{"type":"number"},"substeps":{"type":"integer"},"flags":{"type":"object","properties":{"powered":{"type":"boolean"},"power_good":{"type":"boolean"},"amplifiers_enabled":{"type":"boolean"},"levitation_enabled":{"type":"boolean"},"contact_a":{"type":"boolean"},"contact_b":{"type":"boolean"},"backward_whirl":{"type":"boolean"}}}}}"#;
+const SCHEMA_ROTOR: &str = r#"{"type":"object","title":"touchdown.RotorState","properties":{"step":{"type":"integer"},"time_s":{"type":"number"},"spin_speed_rpm":{"type":"number"},"spin_angle_rad":{"type":"number"},"journals":{"type":"array","items":{"type":"object","properties":{"x_um":{"type":"number"},"y_um":{"type":"number"},"orbit_radius_um":{"type":"number"},"orbit_turns":{"type":"number","description":"the journal's orbit angle unwrapped since the start, in turns: rising with forward whirl, falling with backward"},"penetration_um":{"type":"number"}}}},"amb":{"type":"array","items":{"type":"object","properties":{"x_um":{"type":"number"},"y_um":{"type":"number"},"current_x_a":{"type":"number"},"current_y_a":{"type":"number"},"force_x_n":{"type":"number"},"force_y_n":{"type":"number"}}}},"bus_voltage_v":{"type":"number"},"substeps":{"type":"integer"},"flags":{"type":"object","properties":{"powered":{"type":"boolean"},"power_good":{"type":"boolean"},"amplifiers_enabled":{"type":"boolean"},"levitation_enabled":{"type":"boolean"},"contact_a":{"type":"boolean"},"contact_b":{"type":"boolean"},"backward_whirl":{"type":"boolean"}}}}}"#;
 const SCHEMA_CONTACT: &str = r#"{"type":"object","title":"touchdown.BearingContact","properties":{"step":{"type":"integer"},"time_s":{"type":"number"},"bearings":{"type":"array","items":{"type":"object","properties":{"contact_force_n":{"type":"number"},"friction_force_n":{"type":"number"},"slip_m_s":{"type":"number"},"inner_speed_rpm":{"type":"number"},"outer_x_um":{"type":"number"},"outer_y_um":{"type":"number"},"ball_temperature_rise_c":{"type":"number"}}}}}}"#;
 const SCHEMA_SFD: &str = r#"{"type":"object","title":"touchdown.SfdForce","properties":{"step":{"type":"integer"},"time_s":{"type":"number"},"bearings":{"type":"array","items":{"type":"object","properties":{"fx_n":{"type":"number"},"fy_n":{"type":"number"}}}}}}"#;
 const SCHEMA_THERMAL: &str = r#"{"type":"object","title":"touchdown.BearingThermal","properties":{"time_s":{"type":"number"},"bearings":{"type":"array","items":{"type":"object","properties":{"inner_race_c":{"type":"number"},"balls_c":{"type":"number"},"outer_race_c":{"type":"number"},"housing_c":{"type":"number"},"shaft_c":{"type":"number"}}}}}}"#;
@@ -61,8 +61,9 @@ const SCHEMA_CAN: &str = r#"{"type":"object","title":"touchdown.CanFrame","prope
 
 const SCHEMA_COMMAND: &str = r#"{"type":"object","title":"touchdown.Command","properties":{"step":{"type":"integer","description":"the command was applied before this step"},"time_s":{"type":"number"},"command":{"type":"object","properties":{"kind":{"type":"string"},"value":{}}}}}"#;
 
-/// The channels, in the order of [`Channel`]: topic, schema name, schema.
-const CHANNELS: [(&str, &str, &str); 9] = [
+/// The channels, in the order of [`Channel`]: topic, schema name, JSON schema. Every message is
+/// JSON (`json` message encoding, `jsonschema` schema encoding).
+pub const CHANNELS: [(&str, &str, &str); 9] = [
     (TOPIC_ROTOR, "touchdown.RotorState", SCHEMA_ROTOR),
     (TOPIC_CONTACT, "touchdown.BearingContact", SCHEMA_CONTACT),
     (TOPIC_SFD, "touchdown.SfdForce", SCHEMA_SFD),
@@ -183,9 +184,19 @@ fn mcap_error(path: &Path, io_error: &SharedIoError, cause: mcap::McapError) -> 
     }
 }
 
+/// What sees each message after the log has written it (the live view, [`crate::live`]). It
+/// runs on the logger's thread, never on the solver's.
+pub trait LogTap: Send {
+    /// A message on `topic` at `log_time_ns`, its JSON exactly as written.
+    fn message(&mut self, topic: &'static str, log_time_ns: u64, json: &[u8]);
+    /// A state sample, after its three messages.
+    fn state(&mut self, sample: &StateSample);
+}
+
 /// An open run log. Dropped unfinished, it still gets its MCAP summary section, but no
 /// `touchdown.summary`.
 pub struct RunLog {
+    tap: Option<Box<dyn LogTap>>,
     path: PathBuf,
     writer: mcap::Writer<FileSink>,
     io_error: SharedIoError,
@@ -231,6 +242,7 @@ struct JournalMsg {
     x_um: f64,
     y_um: f64,
     orbit_radius_um: f64,
+    orbit_turns: f64,
     penetration_um: f64,
 }
 
@@ -382,6 +394,7 @@ fn rotor_msg(s: &StateSample) -> RotorMsg {
         x_um: s.journal_xy_m[b][0] * 1e6,
         y_um: s.journal_xy_m[b][1] * 1e6,
         orbit_radius_um: s.orbit_radius_m[b] * 1e6,
+        orbit_turns: s.orbit_angle_rad[b] / std::f64::consts::TAU,
         penetration_um: s.penetration_m[b] * 1e6,
     };
     let amb = |b: usize| AmbMsg {
@@ -523,6 +536,7 @@ impl RunLog {
                 .map_err(mc)?;
         }
         Ok(Self {
+            tap: None,
             path: path.to_path_buf(),
             writer,
             io_error,
@@ -531,6 +545,11 @@ impl RunLog {
             messages: 0,
             buffer: Vec::with_capacity(1024),
         })
+    }
+
+    /// Hands every message written from now on to `tap` as well.
+    pub fn set_tap(&mut self, tap: Box<dyn LogTap>) {
+        self.tap = Some(tap);
     }
 
     /// Messages written so far.
@@ -577,6 +596,9 @@ impl RunLog {
             .map_err(|cause| mcap_error(&self.path, &self.io_error, cause))?;
         self.sequences[c] = sequence;
         self.messages += 1;
+        if let Some(tap) = self.tap.as_mut() {
+            tap.message(CHANNELS[c].0, log_time_ns, &self.buffer);
+        }
         Ok(())
     }
 
@@ -588,7 +610,11 @@ impl RunLog {
                 let t = log_time_ns(s.sim_time_s);
                 self.put(Channel::Rotor, t, &rotor_msg(s))?;
                 self.put(Channel::Contact, t, &contact_msg(s))?;
-                self.put(Channel::Sfd, t, &sfd_msg(s))
+                self.put(Channel::Sfd, t, &sfd_msg(s))?;
+                if let Some(tap) = self.tap.as_mut() {
+                    tap.state(s);
+                }
+                Ok(())
             }
             LogRecord::Timing(timing) => {
                 self.put::<StepTiming>(Channel::Timing, timing.deadline_ns, timing)

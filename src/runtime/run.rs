@@ -27,6 +27,8 @@ use crate::emulator::record::{
 };
 use crate::emulator::verdict::Verdict;
 use crate::emulator::{Command, DropReport, Emulator, EmulatorError, FatigueStep, Outbox};
+use crate::live::LiveServer;
+use crate::live::scene::SceneGeometry;
 use crate::log::LogError;
 use crate::log::run_log::{LoggerReport, POLL_INTERVAL, RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Fault, Periods, Supervisor};
@@ -229,6 +231,9 @@ pub struct RunReport {
     pub fatigue: FatigueReport,
     /// The model's error, if it stopped the run.
     pub error: Option<String>,
+    /// The live view, when the run was served on one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<crate::live::LiveReport>,
 }
 
 /// Fills a new queue to capacity and empties it, so that every slot's pages are mapped before
@@ -288,6 +293,17 @@ pub fn run(
     scenario: &Scenario,
     options: &RunOptions,
 ) -> Result<RunReport, RunError> {
+    run_with_live(config, scenario, options, None)
+}
+
+/// [`run`], with every message the log writes also served on `live` (from the logger's
+/// thread: the solver never waits for the view).
+pub fn run_with_live(
+    config: &MachineConfig,
+    scenario: &Scenario,
+    options: &RunOptions,
+    live: Option<&LiveServer>,
+) -> Result<RunReport, RunError> {
     crate::rt::thread::fix_malloc_thresholds();
     crate::rt::thread::disable_transparent_huge_pages();
     let (commands_tx, commands) = bounded::<Command>(COMMAND_QUEUE);
@@ -296,7 +312,10 @@ pub fn run(
         what: "installing the SIGINT/SIGTERM handlers",
         cause,
     })?;
-    let log = RunLog::create(&options.log_path, &options.meta)?;
+    let mut log = RunLog::create(&options.log_path, &options.meta)?;
+    if let Some(server) = live {
+        log.set_tap(Box::new(server.feed(SceneGeometry::of(config))));
+    }
     let (log_tx, log_rx) = bounded(config.rt.log_queue_capacity);
     prefault(&log_tx, &log_rx, LogRecord::State(StateSample::default()));
     let logger = spawn_logger(log_rx, log)?;
@@ -536,6 +555,7 @@ fn assemble_report(
         can: threads.can,
         controller: threads.controller,
         verdict: None,
+        live: None,
         fatigue: threads.fatigue,
         error: end
             .loop_error

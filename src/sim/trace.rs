@@ -384,6 +384,13 @@ impl WhirlTracker {
         }
     }
 
+    /// How far bearing `bearing`'s journal has gone round the housing's centre since the
+    /// tracker started: its orbit angle unwrapped step by step (positive with the spin, so a
+    /// falling value is backward whirl).
+    pub fn orbit_angle_rad(&self, bearing: usize) -> f64 {
+        self.unwrapped.get(bearing).copied().unwrap_or(0.0)
+    }
+
     /// The phase of bearing `bearing` at the latest sample.
     pub fn phase(&self, bearing: usize) -> DropPhase {
         match self.first_contact_s.get(bearing).copied().flatten() {

@@ -68,6 +68,7 @@ fn state(k: u64) -> StateSample {
         amb_current_a: [[0.1, -0.2], [0.3, k as f64 * 1e-3]],
         amb_force_n: [[10.0, -20.0], [30.0, -40.0]],
         orbit_radius_m: [2.5e-4, 2.6e-4],
+        orbit_angle_rad: [700.0 * t, -40.0 * t],
         penetration_m: [1e-6, -3e-6],
         contact_force_n: [if contact { 1234.5 } else { 0.0 }, 17.0],
         friction_force_n: [12.5, 0.0],
@@ -202,6 +203,10 @@ fn written_log_reads_back_per_channel() {
             assert!(close(f(&j["x_um"]), s.journal_xy_m[b][0] * 1e6), "{v}");
             assert!(close(f(&j["y_um"]), s.journal_xy_m[b][1] * 1e6), "{v}");
             assert!(close(f(&j["orbit_radius_um"]), s.orbit_radius_m[b] * 1e6));
+            assert!(close(
+                f(&j["orbit_turns"]),
+                s.orbit_angle_rad[b] / std::f64::consts::TAU
+            ));
             assert!(close(f(&j["penetration_um"]), s.penetration_m[b] * 1e6));
             let a = &v["amb"][b];
             assert!(close(f(&a["x_um"]), s.amb_xy_m[b][0] * 1e6));

@@ -224,3 +224,50 @@ fn negative_stiffness_goes_with_the_bias() {
     }
     assert!(s.bias_deficit < 1e-6, "{}", s.bias_deficit);
 }
+
+/// An outbox that keeps nothing.
+struct Discard;
+
+impl touchdown::emulator::Outbox for Discard {
+    fn event(&mut self, _: touchdown::emulator::record::Event) {}
+    fn thermal(&mut self, _: &touchdown::emulator::record::ThermalSample) {}
+}
+
+/// The unbalance response of a rotor on isotropic supports is a forward circular whirl at the
+/// spin frequency (Friswell, Penny, Garvey and Lees, *Dynamics of Rotating Machines*, 2010, on
+/// the response to unbalance): the levitated journals, held about the housing's centre by the
+/// magnetic bearings, go round it once a turn, so their orbit turns (the log's `orbit_turns`)
+/// keep pace with the spin's.
+#[test]
+fn a_levitated_unbalanced_rotor_whirls_forward_with_its_spin() {
+    use touchdown::emulator::Emulator;
+    let config = touchdown::config::MachineConfig::paper().expect("paper machine");
+    let scenario = touchdown::scenario::Scenario::power_loss().expect("built-in scenario");
+    let mut emulator = Emulator::new(&config, &scenario).expect("emulator");
+    let steps_to = |t: f64| (t / emulator.step_s()).round() as u64;
+    // From 0.05 s (past the levitation's start) to 0.15 s, before the power loss at 0.2 s.
+    let (from, to) = (steps_to(0.05), steps_to(0.15));
+    let mut at_from = None;
+    for k in 1..=to {
+        emulator.step(&mut Discard).expect("step");
+        if k == from {
+            at_from = Some(*emulator.sample());
+        }
+    }
+    let (a, b) = (at_from.expect("sample at 0.05 s"), *emulator.sample());
+    let spin_turns =
+        0.5 * (a.spin_speed_rad_s + b.spin_speed_rad_s) * (b.sim_time_s - a.sim_time_s)
+            / std::f64::consts::TAU;
+    for bearing in 0..2 {
+        let orbit_turns =
+            (b.orbit_angle_rad[bearing] - a.orbit_angle_rad[bearing]) / std::f64::consts::TAU;
+        assert!(
+            (orbit_turns - spin_turns).abs() < 0.5,
+            "bearing {bearing}: {orbit_turns:.2} orbit turns against {spin_turns:.2} spin turns"
+        );
+    }
+    assert!(
+        spin_turns > 30.0,
+        "{spin_turns} turns in 0.1 s at 20,000 rpm"
+    );
+}

@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The layers, lowest first: a module may use the modules of the layers below its own.
-const LAYERS: [&[&str]; 10] = [
+const LAYERS: [&[&str]; 11] = [
     &["rng", "plot", "rt"],
     &["can"],
     &["config"],
@@ -15,6 +15,7 @@ const LAYERS: [&[&str]; 10] = [
     &["sim", "scenario"],
     &["emulator"],
     &["log", "rig"],
+    &["live"],
     &["runtime"],
     &["replay", "sweep"],
     &["cli"],

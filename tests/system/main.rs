@@ -9,6 +9,7 @@ mod cli;
 mod drop_cli;
 mod faults_process;
 mod layering;
+mod live;
 mod scenario;
 mod sweep;
 mod validate_cli;
