@@ -6,6 +6,9 @@
 //! - [`codec`]: the typed messages ([`EmuPos`], [`CtrlCmd`], ...) in physical units, their
 //!   allocation-free, saturating [`Message::encode`], [`Protocol::decode`] of hostile frames into
 //!   [`DecodeError`]s, and the [`CounterTracker`] of rolling counters;
+//! - [`layout`]: any DBC's frame layouts loaded at run time (Intel and Motorola, integers and
+//!   IEEE floats up to 64 bits, extended ids, CAN FD, simple multiplexing), with their
+//!   allocation-free bit-level encode and decode: the ground for a user's own database;
 //! - [`enums`]: the enumerated signals ([`EmuState`], [`CtrlState`], [`ShutdownReason`]);
 //! - [`counters`]: what an endpoint counts (frames per message, bad frames, counter jumps, link);
 //! - [`transport`]: the buses (SocketCAN, the in-process loopback) behind one trait;
@@ -19,6 +22,7 @@ pub mod counters;
 pub mod dbc;
 pub mod enums;
 pub mod hostile;
+pub mod layout;
 pub mod record;
 pub mod transport;
 

@@ -233,6 +233,22 @@ fn fuzz_config_loader() {
 #[test]
 fn fuzz_dbc_and_scenario_loaders() {
     let check_dbc = |text: &str| -> Result<(), TestCaseError> {
+        // Any DBC's layouts: loaded or refused with a message; a loaded one codes its frames.
+        match touchdown::can::layout::Database::parse(text) {
+            Ok(db) => {
+                for m in &db.messages {
+                    let mut values = vec![None; m.signals.len()];
+                    for fill in [0u8, 0xFF] {
+                        let data = [fill; 64];
+                        prop_assert!(m.decode(&data[..m.len], &mut values).is_ok());
+                        let mut out = [0u8; 64];
+                        prop_assert!(m.encode(&values, &mut out).is_ok());
+                    }
+                    prop_assert!(m.decode(&[], &mut values).is_err() || m.len == 0);
+                }
+            }
+            Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
         match Protocol::from_dbc(text) {
             Ok(p) => {
                 for m in p.messages() {
@@ -245,6 +261,17 @@ fn fuzz_dbc_and_scenario_loaders() {
         Ok(())
     };
     fuzz("dbc/random-text", ".{0,400}", |text| check_dbc(&text));
+    fuzz(
+        "dbc/mutated-vendor-style",
+        proptest::collection::vec(edit(), 1..6),
+        |edits| {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data/vendor-style.dbc");
+            let mut bytes = std::fs::read(path).expect("the vendor DBC");
+            apply(&mut bytes, &edits);
+            check_dbc(&String::from_utf8_lossy(&bytes))
+        },
+    );
     fuzz(
         "dbc/mutated",
         proptest::collection::vec(edit(), 1..6),

@@ -7,6 +7,7 @@ mod common;
 
 mod bridge;
 mod can_codec;
+mod can_layout;
 mod candump;
 mod fuzz;
 mod run_log;
