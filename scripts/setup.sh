@@ -4,7 +4,8 @@
 # (scripts/slurm.sh), can-utils (candump, canplayer, cansend: the vcan replay tests run the host's
 # binaries in the guest), and a Python virtual environment (.venv) with the independent tools
 # the tests check against (the `mcap` reader, the `rainflow` counter, the `cantools` CAN codec,
-# `python-can`'s candump log reader, `websockets` and `protobuf` for the Foxglove WebSocket client). Idempotent: installs only what is missing.
+# `python-can`'s candump log reader, `websockets` and `protobuf` for the Foxglove WebSocket client,
+# `crccheck` for the frame checksums). Idempotent: installs only what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -29,9 +30,9 @@ fi
 command -v cargo >/dev/null || { echo "setup: cargo not found: install Rust 1.95 or newer (rustup)" >&2; exit 1; }
 
 # Python oracles for the tests, pinned to the major versions the tests were written against.
-if ! .venv/bin/python -c 'import mcap, rainflow, cantools, can, websockets, google.protobuf' 2>/dev/null; then
+if ! .venv/bin/python -c 'import mcap, rainflow, cantools, can, websockets, google.protobuf, crccheck' 2>/dev/null; then
   echo "setup: creating .venv with the Python test oracles" >&2
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check 'mcap>=1.2,<2' 'rainflow>=3.2,<4' 'cantools>=39' 'python-can>=4.2,<5' \
-    'websockets>=13,<16' 'protobuf>=5,<7'
+    'websockets>=13,<16' 'protobuf>=5,<7' 'crccheck>=1.3,<2'
 fi

@@ -9,6 +9,10 @@
 //! - [`layout`]: any DBC's frame layouts loaded at run time (Intel and Motorola, integers and
 //!   IEEE floats up to 64 bits, extended ids, CAN FD, simple multiplexing), with their
 //!   allocation-free bit-level encode and decode: the ground for a user's own database;
+//! - [`map`]: a signal map binding the emulator's quantities to a DBC's signals, with counters,
+//!   checksums, periods and timeouts, and its check against the DBC;
+//! - [`checksum`]: CRC-8 SAE J1850, CRC-8/H2F, AUTOSAR E2E profile 1, XOR and byte sums over a
+//!   frame's declared bytes;
 //! - [`enums`]: the enumerated signals ([`EmuState`], [`CtrlState`], [`ShutdownReason`]);
 //! - [`counters`]: what an endpoint counts (frames per message, bad frames, counter jumps, link);
 //! - [`transport`]: the buses (SocketCAN, the in-process loopback) behind one trait;
@@ -17,12 +21,14 @@
 //! - [`record`]: a frame as the bus carried it, with its direction and both clocks (as logged).
 
 pub mod bench_peer;
+pub mod checksum;
 pub mod codec;
 pub mod counters;
 pub mod dbc;
 pub mod enums;
 pub mod hostile;
 pub mod layout;
+pub mod map;
 pub mod record;
 pub mod transport;
 

@@ -5,6 +5,7 @@
 //! signal N (130 for SIGINT, 143 for SIGTERM).
 
 mod can;
+mod can_check;
 mod candump;
 mod drop;
 mod emulate;
@@ -97,6 +98,9 @@ pub enum Command {
     /// rewrites a truncated one (a killed run) as a complete file.
     #[command(subcommand)]
     Log(log::LogCommand),
+    /// CAN databases and signal maps: `check` holds a map to a controller's DBC before any run.
+    #[command(subcommand)]
+    Can(can_check::CanCommand),
 }
 
 /// Everything a command can fail with.
@@ -280,6 +284,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Import(args) => candump::run_import(&args),
         Command::Replay(args) => replay::run(&args),
         Command::Log(command) => log::run(&command),
+        Command::Can(command) => can_check::run(&command),
     }
 }
 

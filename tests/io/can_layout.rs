@@ -305,7 +305,7 @@ fn a_signal_no_value_is_given_for_takes_its_start_value() {
     let mode = &m.signals[m.signal("Mode").expect("Mode")];
     assert_eq!(mode.start_raw, Some(2.0));
     assert_eq!(mode.extract(&data), 2);
-    assert_eq!(data[..m.len], [2, 0, 0, 0]);
+    assert_eq!(data[..m.len], [2 << 4, 0, 0, 0, 0, 0, 0, 0]);
 }
 
 #[test]
@@ -325,8 +325,8 @@ fn bad_layouts_are_refused_naming_the_message_and_signal() {
             "IEEE float of 32 bits",
         ),
         (
-            "BO_ 288 CTRL_REQUEST: 4",
-            "BO_ 801 CTRL_REQUEST: 4",
+            "BO_ 288 CTRL_REQUEST: 8",
+            "BO_ 801 CTRL_REQUEST: 8",
             "CTRL_REQUEST",
             "MACHINE_STATUS",
         ),

@@ -281,6 +281,36 @@ fn fuzz_dbc_and_scenario_loaders() {
             check_dbc(&String::from_utf8_lossy(&bytes))
         },
     );
+    // Signal maps: random text and mutated copies of the vendor map, each read and checked
+    // against the vendor DBC, or refused with a message naming the file; never a panic.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vendor = touchdown::can::layout::Database::parse(
+        &std::fs::read_to_string(root.join("tests/data/vendor-style.dbc")).expect("the DBC"),
+    )
+    .expect("the vendor DBC loads");
+    let check_map = |text: &str| -> Result<(), TestCaseError> {
+        match touchdown::can::map::SignalMap::from_toml(text, "fuzz.toml") {
+            Ok(map) => {
+                for f in map.check(&vendor) {
+                    prop_assert!(!f.message.is_empty());
+                }
+            }
+            Err(e) => prop_assert!(e.to_string().contains("fuzz.toml"), "{e}"),
+        }
+        Ok(())
+    };
+    fuzz("map/random-text", ".{0,300}", |text| check_map(&text));
+    let vendor_map =
+        std::fs::read(root.join("tests/data/vendor-style.map.toml")).expect("the vendor map");
+    fuzz(
+        "map/mutated-vendor-map",
+        proptest::collection::vec(edit(), 1..6),
+        |edits| {
+            let mut bytes = vendor_map.clone();
+            apply(&mut bytes, &edits);
+            check_map(&String::from_utf8_lossy(&bytes))
+        },
+    );
     let check_scenario = |text: &str| -> Result<(), TestCaseError> {
         if let Err(e) = Scenario::from_toml_str(text, Source::BuiltIn) {
             let message = e.to_string();

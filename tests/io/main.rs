@@ -9,6 +9,7 @@ mod bridge;
 mod can_codec;
 mod can_layout;
 mod candump;
+mod checksum;
 mod fuzz;
 mod run_log;
 mod shm;

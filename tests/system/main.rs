@@ -5,6 +5,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod can_check;
 mod cli;
 mod drop_cli;
 mod faults_process;
