@@ -177,7 +177,13 @@ fn emulate_live_serves_the_run_as_its_log_records_it() {
     // The client ends when the server closes at the run's end.
     let c = client(&served.url, &topics, &["--seconds", "120"]);
     let (code, stdout, stderr) = served.finish(Duration::from_secs(60));
-    assert_eq!(code, 0, "emulate failed: {stderr}");
+    // A real-time run on a busy 2-core machine (the other tests of this binary run beside it)
+    // may lose real time: then its verdict is INCONCLUSIVE, exit 3, and it says so. The view
+    // serves it all the same.
+    assert!(
+        code == 0 || (code == 3 && stderr.contains("lost real time")),
+        "emulate failed: {stderr}"
+    );
     let report: Value = serde_json::from_str(stdout.trim()).expect("report JSON");
 
     // Every logged channel is advertised with the log's schema, plus the scenes and the verdict.
