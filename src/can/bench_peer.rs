@@ -6,9 +6,11 @@ use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use super::CtrlState;
 use super::counters::FrameCounters;
+use super::map::Direction;
 use super::transport::{Link, SocketCan, Transport, drain};
-use super::{CounterTracker, CtrlHeartbeat, CtrlState, Message, MessageKind, Protocol};
+use super::wire::{SLOTS, Sequences, Wire, slot};
 
 /// How long `bench-can` gives its two sockets to open before traffic starts.
 pub const OPEN_WAIT: Duration = Duration::from_millis(500);
@@ -27,7 +29,7 @@ pub struct PeerFigures {
 /// `seconds` and counts what the bridge sends, until `done` (then a last 50 ms).
 pub fn flood(
     iface: &str,
-    protocol: &Protocol,
+    wire: &Wire,
     rate: f64,
     seconds: f64,
     done: &AtomicBool,
@@ -39,7 +41,14 @@ pub fn flood(
     runtime.block_on(async {
         let link = SocketCan::new(iface).open()?;
         let mut counters = FrameCounters::default();
-        let mut tracker = CounterTracker::new();
+        let mut sequences = Sequences::new(wire);
+        let mut values = [None; SLOTS];
+        let name = "CTRL_HEARTBEAT";
+        let message = wire.message_named(name).ok_or_else(|| {
+            io::Error::new(io::ErrorKind::InvalidInput, format!("the protocol has no {name}"))
+        })?;
+        let mut heartbeat = [None; SLOTS];
+        heartbeat[slot::CONTROLLER_STATE] = Some(f64::from(CtrlState::Levitating as u8));
         let total = (rate * seconds).round() as u64;
         tokio::time::sleep(OPEN_WAIT).await;
         let t0 = Instant::now();
@@ -52,22 +61,19 @@ pub fn flood(
             tokio::select! {
                 r = link.recv() => if let Ok(f) = r {
                     first_rx.get_or_insert_with(Instant::now);
-                    let _ = counters.received(protocol, &f, &mut tracker);
+                    let _ = counters.received(wire, Direction::Receive, &f, &mut values, &mut sequences);
                     let _ = drain(&link, |f| {
-                        let _ = counters.received(protocol, f, &mut tracker);
+                        let _ = counters.received(wire, Direction::Receive, f, &mut values, &mut sequences);
                     });
                     last_rx = Instant::now();
                 },
                 _ = tick.tick() => {
                     let due = ((t0.elapsed().as_secs_f64() * rate) as u64).min(total);
                     while sent < due {
-                        let m = Message::CtrlHeartbeat(CtrlHeartbeat {
-                            alive: sent as u8,
-                            state: CtrlState::Levitating,
-                        });
-                        let frame = m.encode(sent as u8, protocol).frame;
+                        heartbeat[slot::CONTROLLER_ALIVE] = Some((sent % 256) as f64);
+                        let frame = wire.encode(message, &heartbeat, sent);
                         if link.send(&frame).await.is_ok() {
-                            counters.sent(MessageKind::CtrlHeartbeat);
+                            counters.sent(name);
                         } else {
                             counters.tx_errors += 1;
                         }

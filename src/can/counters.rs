@@ -5,12 +5,15 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use super::{CounterCheck, CounterTracker, DecodeError, Decoded, Frame, MessageKind, Protocol};
+use super::Frame;
+use super::map::Direction;
+use super::wire::{Received, RxError, Sequence, Sequences, Values, Wire};
 
 /// Frames an endpoint could not use, by reason.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct BadFrames {
-    /// CAN FD frames (the protocol is classic CAN), on any id.
+    /// Frames of the wrong format on a mapped id: CAN FD where the DBC says classic, or the
+    /// other way round.
     pub fd: u64,
     /// No protocol message has the id (extended ids included).
     pub unknown_id: u64,
@@ -20,8 +23,10 @@ pub struct BadFrames {
     pub out_of_range: u64,
     /// A remote frame on a protocol id.
     pub remote: u64,
-    /// An emulator message (sent by someone else on the bus).
+    /// A message this end sends (sent by someone else on the bus).
     pub wrong_direction: u64,
+    /// The checksum does not hold.
+    pub checksum: u64,
 }
 
 impl BadFrames {
@@ -33,16 +38,19 @@ impl BadFrames {
             + self.out_of_range
             + self.remote
             + self.wrong_direction
+            + self.checksum
     }
 
-    /// Counts one decode error.
-    pub fn count(&mut self, e: &DecodeError) {
+    /// Counts one refused frame.
+    pub fn count(&mut self, e: &RxError) {
         match e {
-            DecodeError::Fd { .. } => self.fd += 1,
-            DecodeError::UnknownId { .. } => self.unknown_id += 1,
-            DecodeError::WrongLength { .. } => self.wrong_length += 1,
-            DecodeError::OutOfRange { .. } => self.out_of_range += 1,
-            DecodeError::Remote { .. } => self.remote += 1,
+            RxError::WrongFormat { what, .. } if what.contains("remote") => self.remote += 1,
+            RxError::WrongFormat { .. } => self.fd += 1,
+            RxError::UnknownId { .. } => self.unknown_id += 1,
+            RxError::WrongLength { .. } => self.wrong_length += 1,
+            RxError::OutOfRange { .. } => self.out_of_range += 1,
+            RxError::WrongDirection { .. } => self.wrong_direction += 1,
+            RxError::Checksum { .. } => self.checksum += 1,
         }
     }
 }
@@ -55,9 +63,9 @@ pub struct FrameCounters {
     /// Frames sent.
     pub tx_frames: u64,
     /// Frames received per protocol message (by DBC name); unknown ids are under `other`.
-    pub rx_by_message: BTreeMap<&'static str, u64>,
+    pub rx_by_message: BTreeMap<String, u64>,
     /// Frames sent per protocol message.
-    pub tx_by_message: BTreeMap<&'static str, u64>,
+    pub tx_by_message: BTreeMap<String, u64>,
     /// Bad frames received.
     pub bad: BadFrames,
     /// Rolling-counter gaps in received frames (frames missing before one).
@@ -74,41 +82,54 @@ pub struct FrameCounters {
 }
 
 impl FrameCounters {
-    /// Counts a frame received and classifies its rolling counter; the decode error (counted
-    /// by kind) if it is bad.
+    /// Counts a frame received at the end that sends `own`'s messages, decodes it into
+    /// `values` and classifies its rolling counter; the refusal (counted by kind) if it is bad.
     pub fn received(
         &mut self,
-        protocol: &Protocol,
+        wire: &Wire,
+        own: Direction,
         frame: &Frame,
-        tracker: &mut CounterTracker,
-    ) -> Result<(Decoded, CounterCheck), DecodeError> {
+        values: &mut Values,
+        sequences: &mut Sequences,
+    ) -> Result<(Received, Sequence), RxError> {
         self.rx_frames += 1;
-        let name = protocol
-            .kind_of(frame.id)
-            .filter(|_| !frame.extended && !frame.fd)
-            .map_or("other", MessageKind::name);
-        *self.rx_by_message.entry(name).or_default() += 1;
-        let decoded = protocol.decode(frame).inspect_err(|e| self.bad.count(e))?;
-        let check = tracker.observe(&decoded);
-        match check {
-            CounterCheck::First | CounterCheck::InSequence => {}
-            CounterCheck::Gap { missing, .. } => {
-                self.counter_jumps += 1;
-                self.frames_lost_by_counters += u64::from(missing);
+        let name = wire
+            .message_of(frame)
+            .map_or("other", |i| wire.messages()[i].layout.name.as_str());
+        match self.rx_by_message.get_mut(name) {
+            Some(n) => *n += 1,
+            None => {
+                self.rx_by_message.insert(name.to_string(), 1);
             }
-            CounterCheck::Reordered { .. } => {
+        }
+        let received = wire
+            .decode(frame, own, values)
+            .inspect_err(|e| self.bad.count(e))?;
+        let sequence = sequences.observe(wire, &received);
+        match sequence {
+            Sequence::First | Sequence::InSequence => {}
+            Sequence::Gap { missing } => {
+                self.counter_jumps += 1;
+                self.frames_lost_by_counters += missing;
+            }
+            Sequence::Reordered => {
                 self.counter_reordered += 1;
                 self.frames_lost_by_counters = self.frames_lost_by_counters.saturating_sub(1);
             }
-            CounterCheck::Repeated { .. } => self.counter_repeated += 1,
+            Sequence::Repeated => self.counter_repeated += 1,
         }
-        Ok((decoded, check))
+        Ok((received, sequence))
     }
 
-    /// Counts a frame sent.
-    pub fn sent(&mut self, kind: MessageKind) {
+    /// Counts a frame sent of message `name`.
+    pub fn sent(&mut self, name: &str) {
         self.tx_frames += 1;
-        *self.tx_by_message.entry(kind.name()).or_default() += 1;
+        match self.tx_by_message.get_mut(name) {
+            Some(n) => *n += 1,
+            None => {
+                self.tx_by_message.insert(name.to_string(), 1);
+            }
+        }
     }
 }
 

@@ -5,8 +5,9 @@
 
 use serde::Serialize;
 
+use super::Frame;
 use super::codec::MAX_DATA_BYTES;
-use super::{Frame, MessageKind, Protocol};
+use super::wire::Wire;
 use crate::rng::SplitMix64;
 
 /// What `can-traffic` sent, by kind. None of it is a valid protocol frame, so it must change
@@ -48,7 +49,7 @@ fn below(rng: &mut SplitMix64, n: u64) -> u64 {
 
 /// One malformed frame, counted by its kind in `counts`: `ids` are the protocol's ids.
 pub fn malformed(
-    protocol: &Protocol,
+    wire: &Wire,
     ids: &[u16],
     rng: &mut SplitMix64,
     counts: &mut TrafficCounts,
@@ -79,15 +80,11 @@ pub fn malformed(
         }
         2 => {
             counts.wrong_length += 1;
-            let dlc = usize::from(
-                protocol
-                    .message(
-                        protocol
-                            .kind_of(u32::from(pick))
-                            .unwrap_or(MessageKind::CtrlCmd),
-                    )
-                    .dlc,
-            );
+            let dlc = wire
+                .messages()
+                .iter()
+                .find(|m| m.layout.id == u32::from(pick) && !m.layout.extended)
+                .map_or(8, |m| m.layout.len);
             let len = (dlc + 1 + below(rng, 8) as usize) % 9;
             Frame::standard(pick, &data[..len])
         }

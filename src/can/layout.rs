@@ -290,7 +290,7 @@ impl FrameLayout {
     /// value, else 0) into `data` (at least [`Self::len`] bytes, zeroed first). A multiplexed
     /// signal goes only into a frame of its multiplexor value.
     pub fn encode(&self, values: &[Option<f64>], data: &mut [u8]) -> Result<(), ShortFrame> {
-        self.encode_with(data, |i| {
+        self.encode_by(data, |i| {
             let s = &self.signals[i];
             match values[i] {
                 Some(v) => s.bits_of(v),
@@ -302,10 +302,11 @@ impl FrameLayout {
     /// Encodes each signal's raw bits (as long as [`Self::signals`]) into `data`, as
     /// [`Self::encode`] does physical values.
     pub fn encode_raw(&self, bits: &[u64], data: &mut [u8]) -> Result<(), ShortFrame> {
-        self.encode_with(data, |i| bits[i])
+        self.encode_by(data, |i| bits[i])
     }
 
-    fn encode_with(
+    /// Encodes each signal's raw bits as `bits_of(i)` gives them, as [`Self::encode`] does.
+    pub fn encode_by(
         &self,
         data: &mut [u8],
         bits_of: impl Fn(usize) -> u64,

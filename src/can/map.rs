@@ -455,7 +455,7 @@ fn unknown(db: &Database, target: &str) -> String {
 }
 
 /// A unit's size in `unit`'s terms: how many `unit` one `other` is.
-fn unit_scale(unit: &str, other: &str) -> Option<f64> {
+pub(crate) fn unit_scale(unit: &str, other: &str) -> Option<f64> {
     const SCALES: [(&str, &str, f64); 8] = [
         ("um", "mm", 1e3),
         ("um", "m", 1e6),

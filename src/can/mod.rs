@@ -11,6 +11,8 @@
 //!   allocation-free bit-level encode and decode: the ground for a user's own database;
 //! - [`map`]: a signal map binding the emulator's quantities to a DBC's signals, with counters,
 //!   checksums, periods and timeouts, and its check against the DBC;
+//! - [`wire`]: a map compiled over its DBC, through which the bridge and the reference
+//!   controller encode, decode, sequence and schedule every frame (the built-in protocol too);
 //! - [`checksum`]: CRC-8 SAE J1850, CRC-8/H2F, AUTOSAR E2E profile 1, XOR and byte sums over a
 //!   frame's declared bytes;
 //! - [`enums`]: the enumerated signals ([`EmuState`], [`CtrlState`], [`ShutdownReason`]);
@@ -31,6 +33,7 @@ pub mod layout;
 pub mod map;
 pub mod record;
 pub mod transport;
+pub mod wire;
 
 pub use codec::{
     Bearing, CounterCheck, CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, DecodeError,

@@ -12,11 +12,11 @@ use serde::Serialize;
 
 use super::emulate::{FaultArg, parse_fault};
 use super::{CliError, print_stdout};
-use crate::can::Protocol;
 use crate::can::bench_peer;
 use crate::can::counters::FrameCounters;
 use crate::can::hostile::{TrafficCounts, malformed};
 use crate::can::transport::{Link, SocketCan, Transport};
+use crate::can::wire::Wire;
 use crate::emulator::record::{StateSample, flags};
 use crate::log::run_log::{RunLog, RunMeta, spawn_logger};
 use crate::rig::controller::{Periods, Supervisor};
@@ -55,8 +55,8 @@ fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
         .map_err(|e| CliError::Failed(format!("starting the tokio runtime: {e}")))
 }
 
-fn protocol() -> Result<Protocol, CliError> {
-    Protocol::embedded().map_err(|e| CliError::Failed(e.to_string()))
+fn protocol() -> Result<Wire, CliError> {
+    Wire::builtin().map_err(|e| CliError::Failed(e.to_string()))
 }
 
 /// Completes at a signal or after `duration_s`.
@@ -171,7 +171,12 @@ pub fn run_can_traffic(args: &CanTrafficArgs) -> Result<(), CliError> {
             .open()
             .map_err(|e| CliError::Failed(e.to_string()))?;
         let mut rng = SplitMix64::new(args.seed);
-        let ids: Vec<u16> = protocol.messages().iter().map(|m| m.id).collect();
+        let ids: Vec<u16> = protocol
+            .messages()
+            .iter()
+            .filter(|m| !m.layout.extended)
+            .filter_map(|m| u16::try_from(m.layout.id).ok())
+            .collect();
         let mut counts = TrafficCounts::default();
         for i in 0..args.frames {
             let frame = malformed(&protocol, &ids, &mut rng, &mut counts);

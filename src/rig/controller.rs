@@ -203,6 +203,11 @@ impl Supervisor {
         self.state
     }
 
+    /// Whether its heartbeat has stopped by `now_s` (a [`Fault::StoppedHeartbeat`]).
+    pub fn heartbeat_stopped(&self, now_s: f64) -> bool {
+        matches!(self.fault, Fault::StoppedHeartbeat { after_s } if now_s >= after_s)
+    }
+
     /// The drops counted so far.
     pub fn drops(&self) -> &[DropRecord] {
         &self.drops

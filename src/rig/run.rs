@@ -9,12 +9,11 @@ use serde::Serialize;
 
 use super::controller::{DropRecord, Feedback, Outgoing, Supervisor, SupervisorState};
 use crate::can::counters::{FrameCounters, LinkFigures};
+use crate::can::map::Direction;
 use crate::can::transport::{Link, Transport};
 use crate::can::transport::{POLL_PERIOD, drain};
-use crate::can::{
-    CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState, EmuState, Frame, Message,
-    MessageKind, Protocol,
-};
+use crate::can::wire::{SLOTS, Schedule, Sequences, Values, Wire, slot};
+use crate::can::{CtrlState, EmuState, Frame};
 
 /// What the controller did in a run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -48,16 +47,24 @@ fn ctrl_state(s: SupervisorState) -> CtrlState {
 const DRAIN_WAIT: Duration = Duration::from_millis(20);
 
 struct Endpoint<'a> {
-    protocol: &'a Protocol,
+    wire: &'a Wire,
     supervisor: Supervisor,
     frames: FrameCounters,
-    tracker: CounterTracker,
-    counters: [u8; MessageKind::ALL.len()],
+    sequences: Sequences,
+    schedule: Schedule,
+    /// The emulator's values as last received.
+    rx: Values,
+    /// What the controller sends.
+    tx: Values,
     feedback: Feedback,
     feedback_count: u64,
-    pending: Vec<(MessageKind, Frame)>,
+    pending: Vec<(usize, Frame)>,
     started: tokio::time::Instant,
     emulator_state: Option<EmuState>,
+}
+
+fn flag(on: bool) -> Option<f64> {
+    Some(if on { 1.0 } else { 0.0 })
 }
 
 impl Endpoint<'_> {
@@ -66,77 +73,99 @@ impl Endpoint<'_> {
     }
 
     fn on_rx(&mut self, frame: &Frame) {
-        let Ok((decoded, _)) = self
-            .frames
-            .received(self.protocol, frame, &mut self.tracker)
-        else {
+        let Ok((received, _)) = self.frames.received(
+            self.wire,
+            Direction::Receive,
+            frame,
+            &mut self.rx,
+            &mut self.sequences,
+        ) else {
             return;
         };
+        let m = &self.wire.messages()[received.message];
+        let carried = |s: usize| m.slots().any(|x| x == s);
+        let on = |v: Option<f64>| v.is_some_and(|x| x != 0.0);
+        if carried(slot::EMULATOR_STATE) {
+            self.emulator_state =
+                self.rx[slot::EMULATOR_STATE].and_then(|v| EmuState::from_raw(v as i64));
+        }
+        let feedback = [
+            slot::POWER_GOOD,
+            slot::CONTACT_A,
+            slot::CONTACT_B,
+            slot::SPEED,
+            slot::DROP_DAMAGE,
+        ];
+        if !feedback.into_iter().any(carried) {
+            return;
+        }
         let now_s = self.now_s();
         let fb = &mut self.feedback;
-        match decoded.message {
-            Message::EmuPower(p) => fb.power_good = p.power_good,
-            Message::EmuTouchdown(t) => fb.contact = t.contact_a || t.contact_b,
-            Message::EmuSpeed(s) => fb.speed_rpm = s.speed_rpm,
-            Message::EmuAbDamage(d) => fb.drop_damage = Some(d.drop_damage_fraction),
-            Message::EmuHeartbeat(h) => {
-                self.emulator_state = Some(h.state);
-                return;
-            }
-            Message::EmuPos(_) | Message::EmuAbHealth(_) => return,
-            Message::CtrlCmd(_) | Message::CtrlShutdown(_) | Message::CtrlHeartbeat(_) => {
-                self.frames.bad.wrong_direction += 1;
-                return;
-            }
-        }
         fb.time_s = now_s;
+        if let Some(pg) = self.rx[slot::POWER_GOOD] {
+            fb.power_good = pg != 0.0;
+        }
+        fb.contact = on(self.rx[slot::CONTACT_A]) || on(self.rx[slot::CONTACT_B]);
+        fb.speed_rpm = self.rx[slot::SPEED].unwrap_or(fb.speed_rpm);
+        fb.drop_damage = self.rx[slot::DROP_DAMAGE].filter(|_| carried(slot::DROP_DAMAGE));
         self.feedback_count += 1;
         let out = self.supervisor.on_feedback(&self.feedback);
-        self.feedback.drop_damage = None;
         self.queue(&out);
     }
 
+    /// Sets what the supervisor says to send and queues the messages due.
     fn queue(&mut self, out: &Outgoing) {
-        let mut push = |message: Message| {
-            let kind = message.kind();
-            let counter = &mut self.counters[kind as usize];
-            let frame = message.encode(*counter, self.protocol).frame;
-            *counter = counter.wrapping_add(1) & 0xF;
-            self.pending.push((kind, frame));
+        let now_s = self.now_s();
+        let tx = &mut self.tx;
+        let mut urgent = [0usize; 8];
+        let mut n = 0;
+        let mut mark = |slots: &[usize]| {
+            for &s in slots {
+                urgent[n] = s;
+                n += 1;
+            }
         };
         if let Some(reason) = out.shutdown {
-            push(Message::CtrlShutdown(CtrlShutdown {
-                request: true,
-                reason,
-            }));
+            tx[slot::SHUTDOWN_REQUEST] = flag(true);
+            tx[slot::SHUTDOWN_REASON] = Some(f64::from(reason as u8));
+        } else if self.supervisor.state() == SupervisorState::Levitating {
+            tx[slot::SHUTDOWN_REQUEST] = None;
+            tx[slot::SHUTDOWN_REASON] = None;
         }
         if let Some(c) = out.command {
-            push(Message::CtrlCmd(CtrlCmd {
-                levitation_enable: c.levitation_enable,
-                amplifier_enable: c.amplifier_enable,
-                brake: c.brake,
-                relevitate_request: false,
-                speed_setpoint_rpm: c.speed_setpoint_rpm,
-            }));
+            tx[slot::LEVITATION_ENABLE] = flag(c.levitation_enable);
+            tx[slot::AMPLIFIER_ENABLE] = flag(c.amplifier_enable);
+            tx[slot::BRAKE] = flag(c.brake);
+            tx[slot::RELEVITATE] = flag(false);
+            tx[slot::SPEED_SETPOINT] = Some(c.speed_setpoint_rpm);
+            mark(&[slot::SPEED_SETPOINT]);
         }
         if let Some((alive, state)) = out.heartbeat {
-            push(Message::CtrlHeartbeat(CtrlHeartbeat {
-                alive,
-                state: ctrl_state(state),
-            }));
+            tx[slot::CONTROLLER_ALIVE] = Some(f64::from(alive));
+            tx[slot::CONTROLLER_STATE] = Some(f64::from(ctrl_state(state) as u8));
+            mark(&[slot::CONTROLLER_ALIVE]);
         }
+        if self.supervisor.heartbeat_stopped(now_s) {
+            tx[slot::CONTROLLER_ALIVE] = None;
+            tx[slot::CONTROLLER_STATE] = None;
+        }
+        let pending = &mut self.pending;
+        self.schedule
+            .due(self.wire, now_s, &self.tx, &urgent[..n], |i, frame| {
+                pending.push((i, frame))
+            });
     }
 
     async fn flush<L: Link>(&mut self, link: &L) -> std::io::Result<()> {
         let mut pending = std::mem::take(&mut self.pending);
         let mut result = Ok(());
-        for (kind, frame) in pending.drain(..) {
+        for (message, frame) in pending.drain(..) {
             if result.is_err() {
                 self.frames.tx_errors += 1;
                 continue;
             }
             match link.send(&frame).await {
-                Ok(()) => self.frames.sent(kind),
+                Ok(()) => self.frames.sent(&self.wire.messages()[message].layout.name),
                 Err(e) => {
                     self.frames.tx_errors += 1;
                     result = Err(e);
@@ -152,16 +181,18 @@ impl Endpoint<'_> {
 /// with exponential backoff (50 ms doubling to 2 s).
 pub async fn run_controller<T: Transport>(
     transport: &T,
-    protocol: &Protocol,
+    wire: &Wire,
     supervisor: Supervisor,
     stop: impl Future<Output = ()>,
 ) -> ControllerReport {
     let mut e = Endpoint {
-        protocol,
+        wire,
         supervisor,
         frames: FrameCounters::default(),
-        tracker: CounterTracker::new(),
-        counters: [0; MessageKind::ALL.len()],
+        sequences: Sequences::new(wire),
+        schedule: Schedule::new(wire, Direction::Receive),
+        rx: [None; SLOTS],
+        tx: [None; SLOTS],
         feedback: Feedback {
             power_good: true,
             ..Feedback::default()

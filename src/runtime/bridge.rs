@@ -3,11 +3,13 @@
 //!
 //! - Out: the solver hands it state samples through a bounded queue (`try_send`, never waited
 //!   on); the bridge polls that queue every millisecond and sends the feedback messages that are
-//!   due by simulated time: the position, power and touchdown messages with every sample, the
-//!   others at their DBC cycle time.
-//! - In: controller frames are decoded, checked (id, length, range, direction, rolling
-//!   counter) and turned into solver [`Command`]s; bad frames are counted and logged as events,
-//!   never fatal. The controller's heartbeat is timed in simulated time.
+//!   due by simulated time ([`Schedule`]): at their cycle time, and at once when a flag or state
+//!   they carry changes.
+//! - Frames are made and read through a [`Wire`]: the built-in protocol or the user's DBC and
+//!   signal map, one code path.
+//! - In: controller frames are decoded, checked (id, format, length, checksum, range,
+//!   direction, rolling counter) and turned into solver [`Command`]s; bad frames are counted
+//!   and logged as events, never fatal. The controller's heartbeat is timed in simulated time.
 //! - Every frame in and out goes to the run log (`/can/rx`, `/can/tx`) with both clocks.
 //! - A link that fails is reported and opened again with exponential backoff; the solver keeps
 //!   running meanwhile, and feedback that falls due while the link is down is not sent.
@@ -21,12 +23,11 @@ use crossbeam_channel::{Receiver, Sender, TryRecvError};
 use serde::Serialize;
 
 use crate::can::counters::{FrameCounters, LinkFigures};
+use crate::can::map::Direction;
 use crate::can::record::{CanDirection, CanRecord};
 use crate::can::transport::{Link, POLL_PERIOD, Transport, drain};
-use crate::can::{
-    Bearing, CounterCheck, CounterTracker, CtrlCmd, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos,
-    EmuPower, EmuSpeed, EmuState, EmuTouchdown, Frame, Message, MessageKind, Protocol,
-};
+use crate::can::wire::{SLOTS, Schedule, Sequence, Sequences, Values, Wire, slot};
+use crate::can::{EmuState, Frame, ShutdownReason};
 use crate::emulator::Command;
 use crate::emulator::record::{Event, EventKind, LogRecord, StateSample, flags};
 use crate::runtime::fatigue::FatigueUpdate;
@@ -107,49 +108,31 @@ pub struct BridgeReport {
     pub log_dropped: u64,
 }
 
-/// Simulated-time bookkeeping of a periodic message.
-#[derive(Debug, Clone, Copy)]
-struct Cadence {
-    kind: MessageKind,
-    period_s: f64,
-    last_s: Option<f64>,
-}
-
-impl Cadence {
-    fn due(&mut self, now_s: f64) -> bool {
-        // Half a millisecond early counts as on time: samples come at the feedback rate.
-        let due = self
-            .last_s
-            .is_none_or(|l| now_s - l >= self.period_s - 5e-4);
-        if due {
-            self.last_s = Some(now_s);
-        }
-        due
-    }
-}
+/// A flag of the controller's and the command it becomes.
+type Toggle = (usize, fn(bool) -> Command);
 
 /// The bridge's state between frames.
 struct Bridge<'a> {
-    protocol: &'a Protocol,
+    wire: &'a Wire,
     settings: &'a BridgeSettings,
     channels: &'a BridgeChannels,
     report: BridgeReport,
-    tracker: CounterTracker,
-    tx_counters: [u8; MessageKind::ALL.len()],
-    slow: [Cadence; 4],
+    sequences: Sequences,
+    schedule: Schedule,
+    /// The controller's values as last received.
+    rx: Values,
     latest: Option<StateSample>,
     /// The open touchdown's latest damage update, or a closed one's final damage until it is
     /// sent (with the next feedback); `None` between touchdowns.
     damage: Option<FatigueUpdate>,
     /// Drops like the latest touchdown left to the bearing (`EMU_AB_HEALTH`).
     drops_left: Option<f64>,
-    last_cmd: Option<CtrlCmd>,
     /// When the last heartbeat arrived (for the timeout; injected losses included).
     last_heartbeat_s: Option<f64>,
     /// Where the next heartbeat gap is measured from (`None` during an injected loss).
     gap_from_s: Option<f64>,
     heartbeat_lost: bool,
-    pending: Vec<(MessageKind, Frame)>,
+    pending: Vec<(usize, Frame)>,
 }
 
 fn wall_time_ns() -> u64 {
@@ -175,33 +158,18 @@ fn emu_state(s: &StateSample, heartbeat_lost: bool) -> EmuState {
 }
 
 impl<'a> Bridge<'a> {
-    fn new(
-        protocol: &'a Protocol,
-        settings: &'a BridgeSettings,
-        channels: &'a BridgeChannels,
-    ) -> Self {
-        let period = |kind: MessageKind| Cadence {
-            kind,
-            period_s: f64::from(protocol.message(kind).cycle_time_ms.unwrap_or(100)) * 1e-3,
-            last_s: None,
-        };
+    fn new(wire: &'a Wire, settings: &'a BridgeSettings, channels: &'a BridgeChannels) -> Self {
         Bridge {
-            protocol,
+            wire,
             settings,
             channels,
             report: BridgeReport::default(),
-            tracker: CounterTracker::new(),
-            tx_counters: [0; MessageKind::ALL.len()],
-            slow: [
-                period(MessageKind::EmuSpeed),
-                period(MessageKind::EmuAbHealth),
-                period(MessageKind::EmuAbDamage),
-                period(MessageKind::EmuHeartbeat),
-            ],
+            sequences: Sequences::new(wire),
+            schedule: Schedule::new(wire, Direction::Send),
+            rx: [None; SLOTS],
             latest: None,
             damage: None,
             drops_left: None,
-            last_cmd: None,
             last_heartbeat_s: None,
             gap_from_s: None,
             heartbeat_lost: false,
@@ -252,57 +220,75 @@ impl<'a> Bridge<'a> {
     /// A frame from the bus.
     fn on_rx(&mut self, frame: &Frame) {
         self.log_frame(CanDirection::Rx, frame);
-        let (decoded, check) =
-            match self
-                .report
-                .frames
-                .received(self.protocol, frame, &mut self.tracker)
-            {
-                Ok(d) => d,
-                Err(_) => {
-                    self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
-                    return;
+        let before = self.rx;
+        let received = self.report.frames.received(
+            self.wire,
+            Direction::Send,
+            frame,
+            &mut self.rx,
+            &mut self.sequences,
+        );
+        match received {
+            Ok((r, sequence)) => {
+                if matches!(sequence, Sequence::Gap { .. }) {
+                    self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
                 }
-            };
-        if matches!(check, CounterCheck::Gap { .. }) {
-            self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
-        }
-        match decoded.message {
-            Message::CtrlCmd(cmd) => self.on_command(cmd),
-            Message::CtrlShutdown(s) => {
-                if s.request {
-                    self.command(Command::Shutdown(s.reason));
-                }
+                self.on_values(&before, r.message);
             }
-            Message::CtrlHeartbeat(_) => self.on_heartbeat(),
-            _ => {
-                self.report.frames.bad.wrong_direction += 1;
-                self.event(EventKind::CanBadFrame, Some(f64::from(frame.id)));
-            }
+            Err(_) => self.event(EventKind::CanBadFrame, Some(f64::from(frame.id))),
         }
     }
 
-    /// `CTRL_CMD`: the fields that changed become solver commands.
-    fn on_command(&mut self, cmd: CtrlCmd) {
-        let last = self.last_cmd.replace(cmd);
-        let changed = |f: fn(&CtrlCmd) -> bool| last.as_ref().is_none_or(|l| f(l) != f(&cmd));
-        if changed(|c| c.levitation_enable) {
-            self.command(Command::Levitation(cmd.levitation_enable));
+    /// The controller's values of a message, against those before it: what changed becomes
+    /// solver commands. A shutdown request acts on its rising edge, or on every frame of a
+    /// message sent on event; a heartbeat is a new alive count (or, in a map without one, any
+    /// frame that carries the controller's state).
+    fn on_values(&mut self, before: &Values, message: usize) {
+        let m = &self.wire.messages()[message];
+        let carried = |s: usize| m.slots().any(|x| x == s);
+        let on_event = m.period_s.is_none();
+        let now = self.rx;
+        let flag = |v: &Values, s: usize| v[s].map(|x| x != 0.0);
+        let toggles: [Toggle; 3] = [
+            (slot::LEVITATION_ENABLE, Command::Levitation),
+            (slot::AMPLIFIER_ENABLE, Command::Amplifiers),
+            (slot::BRAKE, Command::Brake),
+        ];
+        for (s, command) in toggles {
+            if let Some(on) =
+                flag(&now, s).filter(|_| carried(s) && flag(before, s) != flag(&now, s))
+            {
+                self.command(command(on));
+            }
         }
-        if changed(|c| c.amplifier_enable) {
-            self.command(Command::Amplifiers(cmd.amplifier_enable));
-        }
-        if changed(|c| c.brake) {
-            self.command(Command::Brake(cmd.brake));
-        }
-        if last.is_none_or(|l| l.speed_setpoint_rpm != cmd.speed_setpoint_rpm) {
-            let target = (cmd.speed_setpoint_rpm > 0.0)
-                .then(|| crate::model::rpm_to_rad_s(cmd.speed_setpoint_rpm));
+        if let Some(rpm) = now[slot::SPEED_SETPOINT].filter(|_| {
+            carried(slot::SPEED_SETPOINT)
+                && before[slot::SPEED_SETPOINT] != now[slot::SPEED_SETPOINT]
+        }) {
+            let target = (rpm > 0.0).then(|| crate::model::rpm_to_rad_s(rpm));
             self.command(Command::Drive(target));
         }
-        if cmd.relevitate_request && last.is_none_or(|l| !l.relevitate_request) {
+        let rising =
+            |s: usize| carried(s) && flag(&now, s) == Some(true) && flag(before, s) != Some(true);
+        if rising(slot::RELEVITATE) {
             self.command(Command::Amplifiers(true));
             self.command(Command::Levitation(true));
+        }
+        let requested =
+            carried(slot::SHUTDOWN_REQUEST) && flag(&now, slot::SHUTDOWN_REQUEST) == Some(true);
+        if requested && (on_event || rising(slot::SHUTDOWN_REQUEST)) {
+            let reason = now[slot::SHUTDOWN_REASON]
+                .and_then(|r| ShutdownReason::from_raw(r as i64))
+                .unwrap_or(ShutdownReason::None);
+            self.command(Command::Shutdown(reason));
+        }
+        let heartbeat = if carried(slot::CONTROLLER_ALIVE) {
+            before[slot::CONTROLLER_ALIVE] != now[slot::CONTROLLER_ALIVE]
+        } else {
+            carried(slot::CONTROLLER_STATE)
+        };
+        if heartbeat {
+            self.on_heartbeat();
         }
     }
 
@@ -384,79 +370,52 @@ impl<'a> Bridge<'a> {
         }
     }
 
-    fn queue(&mut self, message: Message) {
-        let kind = message.kind();
-        let counter = &mut self.tx_counters[kind as usize];
-        let encoded = message.encode(*counter, self.protocol);
-        *counter = counter.wrapping_add(1) & 0xF;
-        self.pending.push((kind, encoded.frame));
+    /// The values the emulator sends for a sample.
+    fn feedback_values(&self, s: &StateSample) -> Values {
+        let um = |m: f64| Some(m * 1e6);
+        let has = |bit: u32| Some(if s.flags & bit != 0 { 1.0 } else { 0.0 });
+        let mut v = [None; SLOTS];
+        v[slot::JOURNAL_X_A] = um(s.sensor_xy_m[0][0]);
+        v[slot::JOURNAL_Y_A] = um(s.sensor_xy_m[0][1]);
+        v[slot::JOURNAL_X_B] = um(s.sensor_xy_m[1][0]);
+        v[slot::JOURNAL_Y_B] = um(s.sensor_xy_m[1][1]);
+        v[slot::SPEED] = Some(crate::model::rad_s_to_rpm(s.spin_speed_rad_s));
+        v[slot::BUS_VOLTAGE] = Some(s.bus_voltage_v);
+        v[slot::POWER_GOOD] = has(flags::POWER_GOOD);
+        v[slot::MAINS_PRESENT] = has(flags::POWERED);
+        v[slot::CONTACT_A] = has(flags::CONTACT_A);
+        v[slot::CONTACT_B] = has(flags::CONTACT_B);
+        v[slot::BACKWARD_WHIRL] = has(flags::BACKWARD_WHIRL);
+        v[slot::FORCE_A] = Some(s.contact_force_n[0]);
+        v[slot::FORCE_B] = Some(s.contact_force_n[1]);
+        v[slot::BALL_TEMP_A] = Some(self.settings.ambient_c + s.ball_temperature_rise_c[0]);
+        v[slot::BALL_TEMP_B] = Some(self.settings.ambient_c + s.ball_temperature_rise_c[1]);
+        // 0 is "unknown" in the built-in protocol: before the first damage.
+        v[slot::DROPS_TO_FAILURE] = Some(
+            self.drops_left
+                .map_or(0.0, |n| n.floor().clamp(0.0, 65535.0)),
+        );
+        // Only while a touchdown is open (and once as it closes): then silent, so that the
+        // next drop's damage starts afresh.
+        v[slot::DROP_DAMAGE] = self.damage.map(|d| d.damage);
+        v[slot::EMULATOR_STATE] = Some(f64::from(emu_state(s, self.heartbeat_lost) as u8));
+        v[slot::SIM_TIME] = Some(s.sim_time_s);
+        v[slot::OVERRUNS] = Some(self.channels.overruns.load(Ordering::Relaxed) as f64);
+        v
     }
 
     fn queue_feedback(&mut self, s: &StateSample) {
-        let um = |m: f64| m * 1e6;
-        let has = |bit: u32| s.flags & bit != 0;
-        for (bearing, xy) in [
-            (Bearing::A, s.sensor_xy_m[0]),
-            (Bearing::B, s.sensor_xy_m[1]),
-        ] {
-            self.queue(Message::EmuPos(EmuPos {
-                bearing,
-                x_um: um(xy[0]),
-                y_um: um(xy[1]),
-            }));
-        }
-        self.queue(Message::EmuPower(EmuPower {
-            bus_voltage_v: s.bus_voltage_v,
-            power_good: has(flags::POWER_GOOD),
-            mains_present: has(flags::POWERED),
-        }));
-        self.queue(Message::EmuTouchdown(EmuTouchdown {
-            contact_a: has(flags::CONTACT_A),
-            contact_b: has(flags::CONTACT_B),
-            backward_whirl: has(flags::BACKWARD_WHIRL),
-            force_a_n: s.contact_force_n[0],
-            force_b_n: s.contact_force_n[1],
-        }));
-        let now = s.sim_time_s;
-        for i in 0..self.slow.len() {
-            let kind = self.slow[i].kind;
-            let damage = self.damage.filter(|_| kind == MessageKind::EmuAbDamage);
-            // The run's fault is on the bus at once, whatever the heartbeat's cadence.
-            let fault_now = has(flags::FAULT) && kind == MessageKind::EmuHeartbeat;
-            if kind == MessageKind::EmuAbDamage {
-                // At its cycle time while a touchdown is open, at once when it closes; then
-                // silent, so that the next drop's damage starts afresh.
-                let Some(d) = damage else { continue };
-                if d.closed {
-                    self.damage = None;
-                } else if !self.slow[i].due(now) {
-                    continue;
-                }
-            } else if !(self.slow[i].due(now) || fault_now) {
-                continue;
-            }
-            let message = match kind {
-                MessageKind::EmuSpeed => Message::EmuSpeed(EmuSpeed {
-                    speed_rpm: crate::model::rad_s_to_rpm(s.spin_speed_rad_s),
-                }),
-                MessageKind::EmuAbHealth => Message::EmuAbHealth(EmuAbHealth {
-                    ball_temp_a_c: self.settings.ambient_c + s.ball_temperature_rise_c[0],
-                    ball_temp_b_c: self.settings.ambient_c + s.ball_temperature_rise_c[1],
-                    // 0 is "unknown" in the DBC: before the first damage.
-                    drops_to_failure: self
-                        .drops_left
-                        .map_or(0, |n| n.floor().clamp(0.0, 65535.0) as u64),
-                }),
-                MessageKind::EmuAbDamage => Message::EmuAbDamage(EmuAbDamage {
-                    drop_damage_fraction: damage.map_or(0.0, |d| d.damage),
-                }),
-                _ => Message::EmuHeartbeat(EmuHeartbeat {
-                    state: emu_state(s, self.heartbeat_lost),
-                    sim_time_s: now,
-                    overruns: self.channels.overruns.load(Ordering::Relaxed),
-                }),
-            };
-            self.queue(message);
+        let values = self.feedback_values(s);
+        // A touchdown's final damage goes out at once.
+        let closed = self.damage.is_some_and(|d| d.closed);
+        let urgent: &[usize] = if closed { &[slot::DROP_DAMAGE] } else { &[] };
+        let pending = &mut self.pending;
+        self.schedule
+            .due(self.wire, s.sim_time_s, &values, urgent, |i, frame| {
+                pending.push((i, frame))
+            });
+        if closed {
+            self.damage = None;
         }
     }
 
@@ -470,14 +429,15 @@ impl<'a> Bridge<'a> {
     async fn flush<L: Link>(&mut self, link: &L) -> io::Result<()> {
         let mut pending = std::mem::take(&mut self.pending);
         let mut result = Ok(());
-        for (kind, frame) in pending.drain(..) {
+        for (message, frame) in pending.drain(..) {
             if result.is_err() {
                 self.report.frames.tx_errors += 1;
                 continue;
             }
             match link.send(&frame).await {
                 Ok(()) => {
-                    self.report.frames.sent(kind);
+                    let name = &self.wire.messages()[message].layout.name;
+                    self.report.frames.sent(name);
                     self.log_frame(CanDirection::Tx, &frame);
                 }
                 Err(e) => {
@@ -512,11 +472,11 @@ const FINAL_DRAIN_MAX_FRAMES: usize = 1 << 16;
 /// Runs the bridge on `transport` until the solver closes its feedback queue.
 pub async fn run_bridge<T: Transport>(
     transport: &T,
-    protocol: &Protocol,
+    wire: &Wire,
     settings: &BridgeSettings,
     channels: &BridgeChannels,
 ) -> BridgeReport {
-    let mut b = Bridge::new(protocol, settings, channels);
+    let mut b = Bridge::new(wire, settings, channels);
     b.report.bus = transport.name().to_string();
     let mut backoff = settings.backoff_initial;
     'open: loop {

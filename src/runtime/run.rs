@@ -20,7 +20,7 @@ use serde::Serialize;
 
 use super::fatigue::{FatigueOutputs, FatigueReport, FatigueUpdate, count_fatigue};
 use crate::can::transport::{Loopback, SocketCan};
-use crate::can::{Protocol, ProtocolError};
+use crate::can::wire::{Wire, WireError};
 use crate::config::{MachineConfig, RealTimeBudget, SlowStepHook};
 use crate::emulator::record::{
     CommandRecord, Event, EventKind, LogRecord, StateSample, ThermalSample, flags,
@@ -80,9 +80,9 @@ pub enum RunError {
     /// A thread panicked (a bug).
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
-    /// The embedded CAN protocol is broken (a bug in the DBC).
+    /// The CAN protocol (the DBC and its signal map) does not load.
     #[error(transparent)]
-    Protocol(#[from] ProtocolError),
+    Protocol(#[from] WireError),
     /// The run started and stopped on a fault (`cause`: a [`RunError::Model`] or
     /// [`RunError::Loop`]): the fault went to the log and the bus, the log is finalized, and
     /// `report` covers the run up to the fault.
@@ -346,7 +346,7 @@ pub fn run_with_live(
     let overruns = Arc::new(AtomicU64::new(0));
     let bridge = match &options.can {
         Some(bus) => {
-            let protocol = Protocol::embedded()?;
+            let protocol = Wire::builtin()?;
             let settings = BridgeSettings {
                 heartbeat_timeout_s: config.rt.controller_heartbeat_timeout_ms * 1e-3,
                 ambient_c: emulator.ambient_c(),
@@ -636,7 +636,7 @@ fn spawn_fatigue(
 /// What the CAN bridge's thread is started with.
 struct BridgeSetup {
     bus: CanBus,
-    protocol: Protocol,
+    protocol: Wire,
     settings: BridgeSettings,
     channels: BridgeChannels,
     speed_rpm: f64,
@@ -866,7 +866,7 @@ fn solve<C: Clock>(
 /// too, until the solver closes the feedback queue.
 fn bridge_thread(
     bus: &CanBus,
-    protocol: &Protocol,
+    protocol: &Wire,
     settings: &BridgeSettings,
     channels: &BridgeChannels,
     speed_rpm: f64,

@@ -7,6 +7,7 @@ use std::sync::atomic::AtomicU64;
 use std::time::Duration;
 
 use touchdown::can::transport::{Link, Loopback, Transport};
+use touchdown::can::wire::Wire;
 use touchdown::can::{Frame, MessageKind, Protocol};
 use touchdown::emulator::record::{StateSample, flags};
 use touchdown::rng::SplitMix64;
@@ -46,7 +47,7 @@ fn synthetic_solver(
 
 #[test]
 fn a_bus_that_goes_down_is_reopened_while_samples_keep_coming() {
-    let protocol = Protocol::embedded().expect("protocol");
+    let wire = Wire::builtin().expect("wire");
     let bus = Loopback::new();
     let (feedback_tx, feedback_rx) = crossbeam_channel::bounded(1 << 16);
     let (commands_tx, _commands_rx) = crossbeam_channel::bounded(64);
@@ -87,11 +88,8 @@ fn a_bus_that_goes_down_is_reopened_while_samples_keep_coming() {
                 }
             }
         };
-        let (report, (), heard) = tokio::join!(
-            run_bridge(&bus, &protocol, &settings, &channels),
-            hand,
-            count
-        );
+        let (report, (), heard) =
+            tokio::join!(run_bridge(&bus, &wire, &settings, &channels), hand, count);
         (report, heard)
     });
     solver.join().expect("solver");
@@ -147,6 +145,7 @@ fn random_frame(rng: &mut SplitMix64) -> Frame {
 fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
     const FRAMES: u64 = 1_000_000;
     let protocol = Protocol::embedded().expect("protocol");
+    let wire = Wire::builtin().expect("wire");
     let bus = Loopback::new();
     let (feedback_tx, feedback_rx) = crossbeam_channel::bounded(1 << 16);
     let (commands_tx, commands_rx) = crossbeam_channel::bounded(1 << 20);
@@ -158,7 +157,8 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
         fatigue: None,
     };
     let settings = BridgeSettings::default();
-    // What the frames are, by the protocol's own decoder: the oracle for the bridge's counts.
+    // What the frames are, by the typed codec's own decoder (independent of the bridge's wire):
+    // the oracle for the bridge's counts. An FD frame on an id no message has is an unknown id.
     let mut expected_bad = 0u64;
     let mut expected_unknown = 0u64;
     let mut expected_fd = 0u64;
@@ -167,6 +167,12 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
         let f = random_frame(&mut rng);
         match protocol.decode(&f) {
             Err(touchdown::can::DecodeError::UnknownId { .. }) => {
+                expected_unknown += 1;
+                expected_bad += 1
+            }
+            Err(touchdown::can::DecodeError::Fd { id, .. })
+                if f.extended || protocol.kind_of(id).is_none() =>
+            {
                 expected_unknown += 1;
                 expected_bad += 1
             }
@@ -200,7 +206,7 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
             tokio::time::sleep(Duration::from_millis(50)).await;
             drop(feedback_tx);
         };
-        let (report, ()) = tokio::join!(run_bridge(&bus, &protocol, &settings, &channels), send);
+        let (report, ()) = tokio::join!(run_bridge(&bus, &wire, &settings, &channels), send);
         report
     });
     assert_eq!(bus.lost_frames(), 0);
@@ -209,10 +215,11 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
     assert_eq!(f.rx_by_message.values().sum::<u64>(), FRAMES);
     assert_eq!(f.bad.total(), expected_bad, "{:?}", f.bad);
     assert_eq!(f.bad.unknown_id, expected_unknown);
-    assert!(expected_fd > 50_000, "{expected_fd}");
+    // About one frame in 16 is FD, half of those on a protocol id.
+    assert!(expected_fd > 20_000, "{expected_fd}");
     assert_eq!(
         f.bad.fd, expected_fd,
-        "every FD frame counted (issue 22, 5)"
+        "every FD frame on a protocol id counted (issue 22, 5)"
     );
     assert_eq!(report.commands_dropped, 0);
     assert_eq!(report.commands, commands_rx.len() as u64);

@@ -12,6 +12,8 @@ use std::process::{Command, Stdio};
 
 use proptest::prelude::*;
 use touchdown::can::counters::FrameCounters;
+use touchdown::can::map::Direction;
+use touchdown::can::wire::{SLOTS, Sequences, Wire};
 use touchdown::can::{
     Bearing, CounterCheck, CounterTracker, CtrlCmd, CtrlHeartbeat, CtrlShutdown, CtrlState,
     DecodeError, Decoded, EMBEDDED_DBC, EmuAbDamage, EmuAbHealth, EmuHeartbeat, EmuPos, EmuPower,
@@ -633,12 +635,14 @@ fn counter_tracker_follows_each_id_through_the_wrap() {
     );
 }
 
-/// The counts of `counters` (a heartbeat frame per value, through the codec and the counter
-/// tracker) as (gaps, lost, reordered, repeated).
+/// The counts of `counters` (a heartbeat frame per value, encoded by the typed codec and
+/// received through the bridge's wire) as (gaps, lost, reordered, repeated).
 fn counter_accounting(counters: &[u8]) -> (u64, u64, u64, u64) {
     let p = protocol();
+    let wire = Wire::builtin().expect("wire");
     let mut frames = FrameCounters::default();
-    let mut t = CounterTracker::new();
+    let mut sequences = Sequences::new(&wire);
+    let mut values = [None; SLOTS];
     for &c in counters {
         let f = CtrlHeartbeat {
             alive: 0,
@@ -646,7 +650,9 @@ fn counter_accounting(counters: &[u8]) -> (u64, u64, u64, u64) {
         }
         .encode(c, &p)
         .frame;
-        frames.received(&p, &f, &mut t).expect("decodes");
+        frames
+            .received(&wire, Direction::Send, &f, &mut values, &mut sequences)
+            .expect("decodes");
     }
     (
         frames.counter_jumps,
