@@ -46,6 +46,9 @@ pub struct RigControllerArgs {
     /// Print the report as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// The protocol on the bus: the controller's own DBC and signal map.
+    #[command(flatten)]
+    pub protocol: super::can_check::ProtocolArgs,
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
@@ -85,7 +88,7 @@ pub fn run_rig_controller(args: &RigControllerArgs) -> Result<(), CliError> {
     if let Some(d) = args.duration_s {
         positive("--duration-s", d)?;
     }
-    let protocol = protocol()?;
+    let (protocol, _) = args.protocol.load()?;
     let stop = StopFlag::register()
         .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
     let periods = Periods {

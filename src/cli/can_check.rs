@@ -8,6 +8,60 @@ use clap::{Args, Subcommand};
 use super::{CliError, print_stdout};
 use crate::can::layout::Database;
 use crate::can::map::{Finding, Severity, SignalMap};
+use crate::can::wire::Wire;
+
+/// The controller's own CAN database and its signal map (`emulate`, `rig-controller`).
+#[derive(Debug, Clone, Args)]
+pub struct ProtocolArgs {
+    /// The controller's CAN database (default: touchdown's own protocol,
+    /// configs/touchdown.dbc); needs --map.
+    #[arg(long, value_name = "FILE", requires = "map")]
+    pub dbc: Option<PathBuf>,
+    /// The signal map binding touchdown's quantities to the DBC's signals (TOML; see
+    /// `touchdown can check`).
+    #[arg(long, value_name = "FILE", requires = "dbc")]
+    pub map: Option<PathBuf>,
+}
+
+/// A file of the protocol, for the run log.
+pub type ProtocolFile = (String, Vec<u8>);
+
+impl ProtocolArgs {
+    /// The wire of the DBC and map given, with both files for the log; the built-in protocol
+    /// (and no files) when neither is. A map that does not fit its DBC is refused with every
+    /// error `touchdown can check` gives.
+    pub fn load(&self) -> Result<(Wire, Vec<ProtocolFile>), CliError> {
+        let (Some(dbc), Some(map)) = (&self.dbc, &self.map) else {
+            let wire = Wire::builtin().map_err(|e| CliError::Failed(e.to_string()))?;
+            return Ok((wire, Vec::new()));
+        };
+        let dbc_text = read(dbc)?;
+        let map_text = read(map)?;
+        let parsed = SignalMap::from_toml(&map_text, &map.display().to_string()).map_err(|e| {
+            CliError::Usage {
+                option: "--map",
+                reason: e.to_string(),
+            }
+        })?;
+        let wire = Wire::new(&dbc_text, &parsed).map_err(|e| CliError::Usage {
+            option: "--dbc/--map",
+            reason: format!("{} with {}: {e}", dbc.display(), map.display()),
+        })?;
+        let name = |p: &PathBuf| {
+            p.file_name().map_or_else(
+                || p.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            )
+        };
+        Ok((
+            wire,
+            vec![
+                (name(dbc), dbc_text.into_bytes()),
+                (name(map), map_text.into_bytes()),
+            ],
+        ))
+    }
+}
 
 /// The `can` subcommands.
 #[derive(Debug, Subcommand)]

@@ -67,6 +67,9 @@ pub struct EmulateArgs {
     /// late-shutdown[:MS] (default 20 ms), stopped-heartbeat[:S] (default 0.1 s).
     #[arg(long, value_name = "FAULT", default_value = "none", value_parser = parse_fault)]
     pub fault: FaultArg,
+    /// The protocol on the bus: the controller's own DBC and signal map.
+    #[command(flatten)]
+    pub protocol: super::can_check::ProtocolArgs,
     /// Serve the run live over the Foxglove WebSocket protocol at ADDR (host:port, port 0 for a
     /// free one) [default ADDR: 127.0.0.1:8765]. Open it in Foxglove with the layout
     /// configs/foxglove/touchdown.json.
@@ -271,6 +274,14 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             reason: "only the in-process reference controller takes a fault".into(),
         });
     }
+    if can.is_none() && args.protocol.dbc.is_some() {
+        return Err(CliError::Usage {
+            option: "--dbc",
+            reason: "this run has no CAN bus (--virtual-time without a controller)".into(),
+        });
+    }
+    let (protocol, protocol_files) = args.protocol.load()?;
+    attachments.extend(protocol_files);
     let resolved = toml::to_string(&config).unwrap_or_default();
     let scenario_toml = toml::to_string(&scenario).unwrap_or_default();
     let options = RunOptions {
@@ -287,6 +298,7 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
         },
         publish: !args.no_publish,
         can,
+        protocol,
     };
     let live = match &args.live {
         Some(addr) => {

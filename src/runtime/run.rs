@@ -20,7 +20,7 @@ use serde::Serialize;
 
 use super::fatigue::{FatigueOutputs, FatigueReport, FatigueUpdate, count_fatigue};
 use crate::can::transport::{Loopback, SocketCan};
-use crate::can::wire::{Wire, WireError};
+use crate::can::wire::Wire;
 use crate::config::{MachineConfig, RealTimeBudget, SlowStepHook};
 use crate::emulator::record::{
     CommandRecord, Event, EventKind, LogRecord, StateSample, ThermalSample, flags,
@@ -80,9 +80,6 @@ pub enum RunError {
     /// A thread panicked (a bug).
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
-    /// The CAN protocol (the DBC and its signal map) does not load.
-    #[error(transparent)]
-    Protocol(#[from] WireError),
     /// The run started and stopped on a fault (`cause`: a [`RunError::Model`] or
     /// [`RunError::Loop`]): the fault went to the log and the bus, the log is finalized, and
     /// `report` covers the run up to the fault.
@@ -130,6 +127,8 @@ pub struct RunOptions {
     pub publish: bool,
     /// The CAN bus to the controller, if any.
     pub can: Option<CanBus>,
+    /// The protocol on it: the built-in one, or a user's DBC and signal map.
+    pub protocol: Wire,
 }
 
 /// Timing figures of a run, in microseconds.
@@ -346,7 +345,7 @@ pub fn run_with_live(
     let overruns = Arc::new(AtomicU64::new(0));
     let bridge = match &options.can {
         Some(bus) => {
-            let protocol = Wire::builtin()?;
+            let protocol = options.protocol.clone();
             let settings = BridgeSettings {
                 heartbeat_timeout_s: config.rt.controller_heartbeat_timeout_ms * 1e-3,
                 ambient_c: emulator.ambient_c(),

@@ -132,6 +132,40 @@ pub fn oracle_python() -> PathBuf {
     venv
 }
 
+/// Runs the oracle `scripts/<script>` with `args`, the JSON `request` on its stdin; its JSON
+/// answer.
+pub fn stdin_oracle(
+    script: &str,
+    args: &[&std::path::Path],
+    request: &serde_json::Value,
+) -> serde_json::Value {
+    use std::io::Write;
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts")
+        .join(script);
+    let mut child = Command::new(oracle_python())
+        .arg(&path)
+        .args(args)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("python runs");
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(request.to_string().as_bytes())
+        .expect("request written");
+    let out = child.wait_with_output().expect("python ends");
+    assert!(
+        out.status.success(),
+        "{script} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the oracle prints JSON")
+}
+
 /// Runs `scripts/check_mcap.py FILE` with the independent Python `mcap` reader.
 pub fn check_mcap(path: &std::path::Path) -> serde_json::Value {
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/check_mcap.py");
@@ -165,6 +199,7 @@ pub fn loopback_run_options(
         can: Some(CanBus::Loopback {
             controller: Some(fault),
         }),
+        protocol: touchdown::can::wire::Wire::builtin().expect("the built-in protocol"),
     }
 }
 

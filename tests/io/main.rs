@@ -1,4 +1,5 @@
-//! The edges that read and write bytes: the CAN codec against `cantools`, the bridge under
+//! The edges that read and write bytes: the CAN codec and the signal-mapped wire against
+//! `cantools` and `crccheck`, the bridge under
 //! random frames, candump import and export, the run log and its Python reader, shared memory
 //! between processes, SIGTERM, and the readers fuzzed with arbitrary bytes.
 
@@ -14,3 +15,4 @@ mod fuzz;
 mod run_log;
 mod shm;
 mod signal;
+mod wire;

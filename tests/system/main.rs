@@ -11,6 +11,7 @@ mod drop_cli;
 mod faults_process;
 mod layering;
 mod live;
+mod protocol;
 mod scenario;
 mod sweep;
 mod validate_cli;
