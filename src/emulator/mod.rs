@@ -111,6 +111,9 @@ pub struct DropReport {
     pub controller_heartbeat_max_gap_ms: Option<f64>,
     /// Times the controller's heartbeat timed out (from the CAN bridge).
     pub controller_heartbeat_timeouts: u32,
+    /// Times a received message of the signal map was silent past its timeout (from the CAN
+    /// bridge), over all such messages.
+    pub controller_rx_timeouts: u32,
     /// Every drop of the run (one per power-good loss), in order.
     pub drops: Vec<DropRecord>,
 }
@@ -704,6 +707,7 @@ impl Emulator {
             },
             controller_heartbeat_max_gap_ms: None,
             controller_heartbeat_timeouts: 0,
+            controller_rx_timeouts: 0,
             drops: self.drops.clone(),
         }
     }

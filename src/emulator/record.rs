@@ -153,6 +153,11 @@ pub enum EventKind {
     ControllerHeartbeatLost,
     /// Controller heartbeats again after a loss.
     ControllerHeartbeatRestored,
+    /// A received message of the signal map was silent past its `timeout_ms` (`value`: its
+    /// id).
+    CanRxTimeout,
+    /// A timed-out message arrives again (`value`: its id).
+    CanRxRestored,
     /// A touchdown's inner-race fatigue count closed (`value`: its Miner damage, eq. 57;
     /// `bearing`: the weaker race).
     TouchdownDamage,

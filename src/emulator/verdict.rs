@@ -83,12 +83,13 @@ pub struct Verdict {
 const TIMED_CHECK_LEAD_S: f64 = 0.02;
 
 /// The expectations that are about the controller.
-const CONTROLLER_CHECKS: [&str; 5] = [
+const CONTROLLER_CHECKS: [&str; 6] = [
     "shutdown_within_ms",
     "shutdown_reason",
     "drop_detected",
     "max_heartbeat_gap_ms",
     "heartbeat_timeouts",
+    "rx_timeouts",
 ];
 
 impl Verdict {
@@ -338,6 +339,18 @@ impl Verdict {
                 expected: format!("{want} controller heartbeat timeout(s) seen by the emulator"),
                 actual: format!("{}", report.controller_heartbeat_timeouts),
                 pass: report.controller_heartbeat_timeouts == want,
+                exercised: true,
+                untrusted: None,
+            });
+        }
+        if let Some(want) = e.rx_timeouts {
+            checks.push(Check {
+                name: "rx_timeouts",
+                expected: format!(
+                    "{want} receive timeout(s) of the controller's messages seen by the emulator"
+                ),
+                actual: format!("{}", report.controller_rx_timeouts),
+                pass: report.controller_rx_timeouts == want,
                 exercised: true,
                 untrusted: None,
             });

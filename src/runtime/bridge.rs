@@ -14,6 +14,7 @@
 //! - A link that fails is reported and opened again with exponential backoff; the solver keeps
 //!   running meanwhile, and feedback that falls due while the link is down is not sent.
 
+use std::collections::BTreeMap;
 use std::io;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -83,6 +84,17 @@ pub struct HeartbeatFigures {
     pub timeouts: u32,
 }
 
+/// A received message with a receive timeout in the map, as the bridge saw it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct RxTimeoutFigures {
+    /// Its timeout.
+    pub timeout_ms: f64,
+    /// Times it was silent past it.
+    pub timeouts: u32,
+    /// Longest silence, simulated time (up to the end of the run).
+    pub max_gap_ms: Option<f64>,
+}
+
 /// What the bridge did in a run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct BridgeReport {
@@ -92,6 +104,8 @@ pub struct BridgeReport {
     pub frames: FrameCounters,
     /// The controller's heartbeat.
     pub heartbeat: HeartbeatFigures,
+    /// Each received message with a receive timeout, by name.
+    pub rx_timeouts: BTreeMap<String, RxTimeoutFigures>,
     /// The link.
     pub link: LinkFigures,
     /// State samples taken from the solver.
@@ -132,6 +146,8 @@ struct Bridge<'a> {
     /// Where the next heartbeat gap is measured from (`None` during an injected loss).
     gap_from_s: Option<f64>,
     heartbeat_lost: bool,
+    /// Per message: when it last arrived (simulated time), and whether it has timed out.
+    rx_seen: Vec<(Option<f64>, bool)>,
     pending: Vec<(usize, Frame)>,
 }
 
@@ -163,7 +179,6 @@ impl<'a> Bridge<'a> {
             wire,
             settings,
             channels,
-            report: BridgeReport::default(),
             sequences: Sequences::new(wire),
             schedule: Schedule::new(wire, Direction::Send),
             rx: [None; SLOTS],
@@ -173,7 +188,23 @@ impl<'a> Bridge<'a> {
             last_heartbeat_s: None,
             gap_from_s: None,
             heartbeat_lost: false,
+            rx_seen: vec![(None, false); wire.messages().len()],
             pending: Vec::with_capacity(64),
+            report: BridgeReport {
+                rx_timeouts: wire
+                    .messages()
+                    .iter()
+                    .filter(|m| m.direction == Direction::Receive)
+                    .filter_map(|m| {
+                        let figures = RxTimeoutFigures {
+                            timeout_ms: m.timeout_s? * 1e3,
+                            ..RxTimeoutFigures::default()
+                        };
+                        Some((m.layout.name.clone(), figures))
+                    })
+                    .collect(),
+                ..BridgeReport::default()
+            },
         }
     }
 
@@ -233,6 +264,7 @@ impl<'a> Bridge<'a> {
                 if matches!(sequence, Sequence::Gap { .. }) {
                     self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
                 }
+                self.on_arrival(r.message, frame.id);
                 self.on_values(&before, r.message);
             }
             Err(_) => self.event(EventKind::CanBadFrame, Some(f64::from(frame.id))),
@@ -350,11 +382,48 @@ impl<'a> Bridge<'a> {
             self.gap_from_s = Some(s.sim_time_s);
         }
         self.check_heartbeat();
+        self.check_rx_timeouts();
         if !link_up || s.flags & flags::CAN_SILENT != 0 {
             self.report.feedback_samples_unsent += 1;
             return;
         }
         self.queue_feedback(s);
+    }
+
+    /// A frame of message `message` arrived: its silence ends.
+    fn on_arrival(&mut self, message: usize, id: u32) {
+        let now = self.now_s();
+        let (last, timed_out) = self.rx_seen[message];
+        self.rx_seen[message] = (Some(now), false);
+        let name = &self.wire.messages()[message].layout.name;
+        if let (Some(figures), Some(last)) = (self.report.rx_timeouts.get_mut(name), last) {
+            let gap_ms = (now - last) * 1e3;
+            figures.max_gap_ms = Some(figures.max_gap_ms.map_or(gap_ms, |g| g.max(gap_ms)));
+        }
+        if timed_out {
+            self.event(EventKind::CanRxRestored, Some(f64::from(id)));
+        }
+    }
+
+    /// Each received message silent past its timeout (from the first sample on) is an event.
+    fn check_rx_timeouts(&mut self) {
+        let now = self.now_s();
+        for (i, m) in self.wire.messages().iter().enumerate() {
+            let Some(timeout_s) = m.timeout_s.filter(|_| m.direction == Direction::Receive) else {
+                continue;
+            };
+            let (last, timed_out) = &mut self.rx_seen[i];
+            let since = *last.get_or_insert(now);
+            if *timed_out || now - since <= timeout_s {
+                continue;
+            }
+            *timed_out = true;
+            if let Some(f) = self.report.rx_timeouts.get_mut(&m.layout.name) {
+                f.timeouts += 1;
+            }
+            let id = m.layout.id;
+            self.event(EventKind::CanRxTimeout, Some(f64::from(id)));
+        }
     }
 
     fn check_heartbeat(&mut self) {
@@ -547,6 +616,16 @@ pub async fn run_bridge<T: Transport>(
         };
         if !b.wait_down(backoff).await {
             break 'open;
+        }
+    }
+    // A message's silence still open at the end counts.
+    let now = b.now_s();
+    for (i, m) in wire.messages().iter().enumerate() {
+        if let (Some(f), (Some(last), _)) =
+            (b.report.rx_timeouts.get_mut(&m.layout.name), b.rx_seen[i])
+        {
+            let open_ms = (now - last) * 1e3;
+            f.max_gap_ms = Some(f.max_gap_ms.map_or(open_ms, |g| g.max(open_ms)));
         }
     }
     // A gap still open at the end counts: heartbeats that stopped for good are the longest gap.

@@ -574,6 +574,7 @@ fn assemble_report(
     if let Some(b) = &report.can {
         report.drop.controller_heartbeat_max_gap_ms = b.heartbeat.max_gap_ms;
         report.drop.controller_heartbeat_timeouts = b.heartbeat.timeouts;
+        report.drop.controller_rx_timeouts = b.rx_timeouts.values().map(|f| f.timeouts).sum();
     }
     if scenario.expect != Expectations::default() {
         let mut verdict = Verdict::evaluate(

@@ -167,6 +167,9 @@ pub struct Expectations {
     pub max_heartbeat_gap_ms: Option<f64>,
     /// How many times the emulator must see the controller's heartbeat time out.
     pub heartbeat_timeouts: Option<u32>,
+    /// How many times the emulator must see a received message of the signal map stay silent
+    /// past its `timeout_ms`, over all such messages.
+    pub rx_timeouts: Option<u32>,
     /// Whether the drop ends in backward whirl (false: it must not).
     pub backward_whirl: Option<bool>,
     /// Largest rotor–inner-race contact force allowed.

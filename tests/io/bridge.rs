@@ -231,3 +231,80 @@ fn a_million_random_frames_crash_nothing_and_the_counters_add_up() {
         report.commands
     );
 }
+
+/// A received message of the map that falls silent past its `timeout_ms` (CTRL_REQUEST of
+/// configs/protocols/amb-vendor, 100 ms) is one timeout and one event, and its arrival again
+/// another event; the longest silence is measured.
+#[test]
+fn a_silent_message_times_out_once_and_is_restored() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let read = |p: &str| std::fs::read_to_string(format!("{root}/{p}")).expect(p);
+    let map = touchdown::can::map::SignalMap::from_toml(
+        &read("configs/protocols/amb-vendor.map.toml"),
+        "amb-vendor.map.toml",
+    )
+    .expect("map");
+    let wire = Wire::new(&read("configs/protocols/amb-vendor.dbc"), &map).expect("wire");
+    let request = wire.message_named("CTRL_REQUEST").expect("CTRL_REQUEST");
+    let bus = Loopback::new();
+    let (feedback_tx, feedback_rx) = crossbeam_channel::bounded(1 << 16);
+    let (commands_tx, _commands_rx) = crossbeam_channel::bounded(1 << 12);
+    let (log_tx, log_rx) = crossbeam_channel::bounded(1 << 20);
+    let channels = BridgeChannels {
+        feedback: feedback_rx,
+        commands: commands_tx,
+        log: Some(log_tx),
+        overruns: Arc::new(AtomicU64::new(0)),
+        fatigue: None,
+    };
+    let settings = BridgeSettings::default();
+    let solver = synthetic_solver(feedback_tx, 1000, 1);
+    let report = runtime().block_on(async {
+        let peer = bus.open().expect("peer");
+        let send = async {
+            let mut values = [None; touchdown::can::wire::SLOTS];
+            let mut k = 0u64;
+            for (frames, pause_ms) in [(250u64, 300u64), (250, 0)] {
+                for _ in 0..frames {
+                    values[touchdown::can::wire::slot::CONTROLLER_ALIVE] = Some((k % 256) as f64);
+                    peer.send(&wire.encode(request, &values, k))
+                        .await
+                        .expect("send");
+                    k += 1;
+                    tokio::time::sleep(Duration::from_millis(1)).await;
+                }
+                tokio::time::sleep(Duration::from_millis(pause_ms)).await;
+            }
+        };
+        let (report, ()) = tokio::join!(run_bridge(&bus, &wire, &settings, &channels), send);
+        report
+    });
+    solver.join().expect("solver");
+    let t = &report.rx_timeouts["CTRL_REQUEST"];
+    assert_eq!(t.timeout_ms, 100.0);
+    assert_eq!(t.timeouts, 1, "{report:?}");
+    let gap = t.max_gap_ms.expect("a gap");
+    assert!((200.0..=500.0).contains(&gap), "{gap} ms");
+    let events: Vec<_> = log_rx
+        .try_iter()
+        .filter_map(|r| match r {
+            touchdown::emulator::record::LogRecord::Event(e) => Some(e.kind),
+            _ => None,
+        })
+        .filter(|k| {
+            matches!(
+                k,
+                touchdown::emulator::record::EventKind::CanRxTimeout
+                    | touchdown::emulator::record::EventKind::CanRxRestored
+            )
+        })
+        .collect();
+    assert_eq!(
+        events,
+        [
+            touchdown::emulator::record::EventKind::CanRxTimeout,
+            touchdown::emulator::record::EventKind::CanRxRestored
+        ]
+    );
+    assert_eq!(report.frames.bad.total(), 0, "{:?}", report.frames.bad);
+}

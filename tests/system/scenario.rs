@@ -68,6 +68,7 @@ fn report() -> DropReport {
         shutdown_latency_ms: Some(3.0),
         controller_heartbeat_max_gap_ms: Some(101.0),
         controller_heartbeat_timeouts: 0,
+        controller_rx_timeouts: 0,
         drops: Vec::new(),
     }
 }
@@ -132,7 +133,7 @@ fn the_verdict_holds_each_expectation_at_its_limit() {
 #[test]
 fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
     let scenario = parse(
-        "name = \"t\"\nduration_s = 1.0\n[expect]\nshutdown_within_ms = 5.0\nshutdown_after = \"touchdown\"\nshutdown_reason = \"fault\"\nmax_heartbeat_gap_ms = 100.0\nheartbeat_timeouts = 1\n",
+        "name = \"t\"\nduration_s = 1.0\n[expect]\nshutdown_within_ms = 5.0\nshutdown_after = \"touchdown\"\nshutdown_reason = \"fault\"\nmax_heartbeat_gap_ms = 100.0\nheartbeat_timeouts = 1\nrx_timeouts = 2\n",
     )
     .expect("valid");
     let mut r = report();
@@ -140,6 +141,7 @@ fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
     r.shutdown_s = Some(0.2233);
     r.shutdown_reason = Some(ShutdownReason::Fault);
     r.controller_heartbeat_timeouts = 1;
+    r.controller_rx_timeouts = 2;
     r.controller_heartbeat_max_gap_ms = Some(100.0);
     let v = Verdict::evaluate(&scenario, &r, scenario.duration_s, true);
     assert!(v.pass, "{v:#?}");
@@ -148,6 +150,7 @@ fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
     r.controller_heartbeat_max_gap_ms = Some(100.5);
     r.shutdown_reason = Some(ShutdownReason::PowerLoss);
     r.controller_heartbeat_timeouts = 0;
+    r.controller_rx_timeouts = 1;
     let v = Verdict::evaluate(&scenario, &r, scenario.duration_s, true);
     let failed: Vec<_> = v
         .checks
@@ -161,7 +164,8 @@ fn latency_counts_from_the_named_trigger_and_the_link_checks_hold() {
             "shutdown_within_ms",
             "shutdown_reason",
             "max_heartbeat_gap_ms",
-            "heartbeat_timeouts"
+            "heartbeat_timeouts",
+            "rx_timeouts"
         ]
     );
     assert!(

@@ -1,5 +1,6 @@
 //! The emulator and the reference controller as separate processes on real vcan: scenarios
-//! pass with the behaving controller and fail with each fault; malformed traffic from a third
+//! pass with the behaving controller (on the built-in protocol and on the second one of
+//! configs/protocols) and fail with each fault; malformed traffic from a third
 //! process changes no verdict and shows in the bad-frame counters exactly; an interface taken
 //! down and up again is reopened while the emulator keeps running; the bridge's frame path and
 //! its log lose no frame.
@@ -50,9 +51,21 @@ fn scenario(name: &str) -> String {
     format!("{}/configs/scenarios/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
-fn controller(iface: &str, fault: &str) -> Child {
+/// The second protocol's DBC and map (configs/protocols), as `--dbc`/`--map` arguments.
+fn vendor_protocol() -> [String; 4] {
+    let root = env!("CARGO_MANIFEST_DIR");
+    [
+        "--dbc".into(),
+        format!("{root}/configs/protocols/amb-vendor.dbc"),
+        "--map".into(),
+        format!("{root}/configs/protocols/amb-vendor.map.toml"),
+    ]
+}
+
+fn controller(iface: &str, fault: &str, protocol: &[String]) -> Child {
     Command::new(BIN)
         .args(["rig-controller", "--can", iface, "--fault", fault, "--json"])
+        .args(protocol)
         // The emulated guest stalls for tens of milliseconds at times.
         .args(["--feedback-timeout-ms", "500"])
         .stdout(Stdio::piped())
@@ -69,9 +82,15 @@ fn stop(child: Child) -> Output {
     child.wait_with_output().expect("controller output")
 }
 
-fn emulate(iface: &str, scenario: &str, out: &Path) -> (Option<i32>, Value, String) {
+fn emulate(
+    iface: &str,
+    scenario: &str,
+    out: &Path,
+    protocol: &[String],
+) -> (Option<i32>, Value, String) {
     let o = Command::new(BIN)
         .args(["emulate", "--can", iface, "--scenario", scenario])
+        .args(protocol)
         .args(["--no-publish", "--no-realtime", "--json", "--out"])
         .arg(out)
         .output()
@@ -133,12 +152,16 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
     let _one = common::serial();
     common::require_vcan("vcan0");
     let dir = tempfile::tempdir().expect("tempdir");
-    let cases: &[(&str, &str, &[&str])] = &[
-        ("power-loss.toml", "none", &[]),
+    let vendor = vendor_protocol();
+    let cases: &[(&str, &str, &[&str], &[String])] = &[
+        ("power-loss.toml", "none", &[], &[]),
+        // The second protocol: Motorola, extended ids, CAN FD, counters and CRCs.
+        ("power-loss.toml", "none", &[], &vendor),
         (
             "power-loss.toml",
             "no-shutdown",
             &["shutdown_within_ms", "shutdown_reason", "drop_detected"],
+            &[],
         ),
         // 1 s of wall clock: the guest runs at 0.03-0.15x real time, so the in-process test's
         // 20 ms would be under 5 ms of simulated time here; 1 s is 30 ms or more.
@@ -146,22 +169,28 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
             "power-loss.toml",
             "late-shutdown:1000",
             &["shutdown_within_ms"],
+            &[],
         ),
-        ("amplifier-trip.toml", "none", &[]),
-        ("heartbeat-loss.toml", "none", &[]),
-        ("sensor-noise.toml", "none", &[]),
-        ("spin-up.toml", "none", &[]),
+        ("amplifier-trip.toml", "none", &[], &[]),
+        ("heartbeat-loss.toml", "none", &[], &[]),
+        ("sensor-noise.toml", "none", &[], &[]),
+        ("spin-up.toml", "none", &[], &[]),
     ];
-    for (file, fault, expected) in cases {
+    for (k, (file, fault, expected, protocol)) in cases.iter().enumerate() {
         let t = Instant::now();
-        let ctrl = controller("vcan0", fault);
-        let out = dir.path().join(format!("{file}-{fault}.mcap"));
-        let (code, report, stderr) = emulate("vcan0", &scenario(file), &out);
+        let ctrl = controller("vcan0", fault, protocol);
+        let out = dir.path().join(format!("{k}-{file}-{fault}.mcap"));
+        let (code, report, stderr) = emulate("vcan0", &scenario(file), &out, protocol);
         let ctrl = stop(ctrl);
         let ctrl: Value = serde_json::from_slice(&ctrl.stdout).expect("controller JSON");
         let failed = failed_checks(&report);
         eprintln!(
-            "{file} --fault {fault}: exit {code:?}, failed {failed:?}, {:.1} s wall, real-time factor {:.2}",
+            "{file} --fault {fault}{}: exit {code:?}, failed {failed:?}, {:.1} s wall, real-time factor {:.2}",
+            if protocol.is_empty() {
+                ""
+            } else {
+                " (amb-vendor)"
+            },
             t.elapsed().as_secs_f64(),
             report["timing"]["real_time_factor"]
         );
@@ -201,11 +230,12 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
         }
     }
     // The stopped heartbeat, measured in simulated time, is caught whatever the guest's speed.
-    let ctrl = controller("vcan0", "stopped-heartbeat:0.0");
+    let ctrl = controller("vcan0", "stopped-heartbeat:0.0", &[]);
     let (_, report, _) = emulate(
         "vcan0",
         &scenario("power-loss.toml"),
         &dir.path().join("mute.mcap"),
+        &[],
     );
     stop(ctrl);
     // The timed checks are untrusted in the guest (it runs behind real time); the heartbeat's
@@ -234,7 +264,7 @@ fn malformed_traffic_from_a_third_process_changes_no_verdict() {
     let _one = common::serial();
     common::require_vcan("vcan0");
     let dir = tempfile::tempdir().expect("tempdir");
-    let ctrl = controller("vcan0", "none");
+    let ctrl = controller("vcan0", "none", &[]);
     let out = dir.path().join("noisy.mcap");
     let mut emu = Command::new(BIN)
         .args(["emulate", "--can", "vcan0", "--scenario"])
