@@ -288,11 +288,24 @@ fn fuzz_dbc_and_scenario_loaders() {
         &std::fs::read_to_string(root.join("tests/data/vendor-style.dbc")).expect("the DBC"),
     )
     .expect("the vendor DBC loads");
+    let vendor_text =
+        std::fs::read_to_string(root.join("tests/data/vendor-style.dbc")).expect("the DBC");
     let check_map = |text: &str| -> Result<(), TestCaseError> {
         match touchdown::can::map::SignalMap::from_toml(text, "fuzz.toml") {
             Ok(map) => {
                 for f in map.check(&vendor) {
                     prop_assert!(!f.message.is_empty());
+                }
+                // A map that fits makes a wire that codes every message; one that does not is
+                // refused with what is wrong.
+                match touchdown::can::wire::Wire::new(&vendor_text, &map) {
+                    Ok(wire) => {
+                        let values = [Some(0.5); touchdown::can::wire::SLOTS];
+                        for i in 0..wire.messages().len() {
+                            let _ = wire.encode(i, &values, 3);
+                        }
+                    }
+                    Err(e) => prop_assert!(!e.to_string().is_empty()),
                 }
             }
             Err(e) => prop_assert!(e.to_string().contains("fuzz.toml"), "{e}"),
@@ -378,6 +391,63 @@ fn fuzz_can_decoder() {
                 prop_assert_eq!(again.counter, d.counter);
             }
             Err(e) => prop_assert!(!e.to_string().is_empty()),
+        }
+        Ok(())
+    });
+}
+
+/// The wire of the second protocol (configs/protocols/amb-vendor) on any frame on its ids, of
+/// either format and any length: refused with a message naming the frame, or decoded to values
+/// that encode and decode again to the same.
+#[test]
+fn fuzz_wire_decoder() {
+    use touchdown::can::map::{Direction, SignalMap};
+    use touchdown::can::wire::{SLOTS, Wire};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/protocols");
+    let read = |f: &str| std::fs::read_to_string(root.join(f)).expect(f);
+    let map = SignalMap::from_toml(&read("amb-vendor.map.toml"), "map").expect("map");
+    let wire = Wire::new(&read("amb-vendor.dbc"), &map).expect("wire");
+    let ids: Vec<(u32, bool)> = wire
+        .messages()
+        .iter()
+        .map(|m| (m.layout.id, m.layout.extended))
+        .collect();
+    let frame = (
+        proptest::sample::select(ids),
+        any::<bool>(),
+        any::<bool>(),
+        prop_oneof![3 => Just(8u8), 1 => Just(64u8), 1 => 0u8..72],
+        any::<[u8; 32]>(),
+    )
+        .prop_map(|((id, extended), remote, fd, len, half)| {
+            let mut data = [0u8; 64];
+            data[..32].copy_from_slice(&half);
+            data[32..].copy_from_slice(&half);
+            Frame {
+                id,
+                extended,
+                remote,
+                fd,
+                len,
+                data,
+            }
+        });
+    fuzz("wire/decode-vendor", frame, |frame| {
+        for own in [Direction::Send, Direction::Receive] {
+            let mut values = [None; SLOTS];
+            match wire.decode(&frame, own, &mut values) {
+                Ok(r) => {
+                    let again = wire.encode(r.message, &values, r.counter.unwrap_or(0));
+                    let mut back = [None; SLOTS];
+                    wire.decode(&again, own, &mut back)
+                        .map_err(|e| TestCaseError::fail(format!("re-encoded {frame:?}: {e}")))?;
+                    for s in wire.messages()[r.message].slots() {
+                        let (a, b) = (values[s].unwrap_or(0.0), back[s].unwrap_or(0.0));
+                        prop_assert!((a - b).abs() <= 1e-9 * a.abs().max(1.0), "{s}: {a} {b}");
+                    }
+                }
+                Err(e) => prop_assert!(e.to_string().contains("CAN frame"), "{e}"),
+            }
         }
         Ok(())
     });

@@ -10,12 +10,13 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
+use touchdown::can::counters::FrameCounters;
 use touchdown::can::layout::{Database, FrameLayout, RawKind};
 use touchdown::can::map::{Direction, Need, QUANTITIES, SignalMap};
-use touchdown::can::wire::{RxError, SLOTS, Values, Wire};
+use touchdown::can::wire::{RxError, SLOTS, Schedule, Sequences, Values, Wire};
 use touchdown::rng::SplitMix64;
 
-use crate::common::stdin_oracle;
+use crate::common::{self, stdin_oracle};
 
 struct Protocol {
     dbc: PathBuf,
@@ -327,4 +328,37 @@ fn frames_a_receiver_cannot_use_are_refused_by_name() {
         }
         want
     });
+}
+
+/// The bridge's path through the wire (schedule, encode, receive with its counters and
+/// sequences) allocates nothing once each message has been counted by name.
+#[test]
+fn the_wire_path_does_not_allocate() {
+    for p in both() {
+        let wire = &p.wire;
+        let mut rng = SplitMix64::new(7);
+        let values = random_values(&p, &mut rng);
+        let mut schedule = Schedule::new(wire, Direction::Send);
+        let mut counters = FrameCounters::default();
+        let mut sequences = Sequences::new(wire);
+        let mut read = [None; SLOTS];
+        let mut frames = Vec::with_capacity(64);
+        let mut round = |t: f64, frames: &mut Vec<_>| {
+            frames.clear();
+            schedule.due(wire, t, &values, &[], |_, f| frames.push(f));
+            for f in frames.iter() {
+                let _ = counters.received(wire, Direction::Receive, f, &mut read, &mut sequences);
+            }
+        };
+        // Every message once, so that each is counted by name.
+        round(0.0, &mut frames);
+        let before = common::allocations();
+        for k in 1..=2000 {
+            round(f64::from(k) * 1e-3, &mut frames);
+        }
+        assert_eq!(common::allocations() - before, 0, "{}", p.dbc.display());
+        assert!(counters.rx_frames > 2000, "{counters:?}");
+        assert_eq!(counters.bad.total(), 0, "{:?}", counters.bad);
+        assert_eq!(counters.counter_jumps, 0);
+    }
 }

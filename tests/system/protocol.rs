@@ -1,12 +1,14 @@
 //! A second protocol end to end: `emulate` on the vendor-style database of
 //! configs/protocols/amb-vendor.dbc with its signal map (Motorola signals, extended ids, a CAN FD
 //! frame, counters and CRC-8 checksums) passes the power-loss scenario with the reference
-//! controller speaking the same map, every frame used and none bad, and the log carries both
-//! files; a map that does not fit its DBC stops `emulate` before it runs.
+//! controller speaking the same map, every frame used and none bad; the log carries both files,
+//! Python `cantools` decodes every logged frame by the DBC the log carries, and `export
+//! --candump` and `replay --verify` work on it; a map that does not fit its DBC stops `emulate`
+//! before it runs.
 
 use serde_json::Value;
 
-use crate::common::{check_mcap, run};
+use crate::common::{check_mcap, python_json, run};
 
 const DBC: &str = "configs/protocols/amb-vendor.dbc";
 const MAP: &str = "configs/protocols/amb-vendor.map.toml";
@@ -103,6 +105,40 @@ fn emulate_passes_the_power_loss_scenario_on_the_second_protocol() {
         attachments.contains(&"amb-vendor.dbc") && attachments.contains(&"amb-vendor.map.toml"),
         "{attachments:?}"
     );
+    // Self-describing: a stranger's tools decode every frame by the attached DBC.
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/decode_log_can.py");
+    let decoded = python_json(&[script], &log);
+    assert_eq!(decoded["dbc"], "amb-vendor.dbc");
+    assert_eq!(decoded["failed"], 0, "{decoded}");
+    assert_eq!(
+        decoded["decoded"]["/can/tx"], f["tx_by_message"],
+        "{decoded}"
+    );
+    assert_eq!(
+        decoded["decoded"]["/can/rx"], f["rx_by_message"],
+        "{decoded}"
+    );
+    // The log's own tools work on it: candump export (29-bit ids, FD frames) and replay.
+    let candump = dir.path().join("vendor.log");
+    let r = run(&[
+        "export",
+        log.to_str().expect("utf-8"),
+        "--candump",
+        candump.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(r.code, 0, "{}", r.stderr);
+    let text = std::fs::read_to_string(&candump).expect("candump log");
+    let lines = text.lines().count() as u64;
+    let total = f["tx_frames"].as_u64().unwrap_or(0) + requests;
+    assert_eq!(lines, total, "every frame exported");
+    assert_eq!(
+        text.lines().filter(|l| l.contains("##")).count() as u64,
+        n("HIL_FD_BULK"),
+        "the FD frames as FD"
+    );
+    assert!(text.contains(" vcan0 18FF1010#"), "29-bit ids as such");
+    let r = run(&["replay", log.to_str().expect("utf-8"), "--verify"]);
+    assert_eq!(r.code, 0, "{}{}", r.stdout, r.stderr);
 }
 
 #[test]
