@@ -5,7 +5,7 @@
 //! and the malformed CAN traffic are pure functions of their seeds. Not for cryptography.
 
 /// SplitMix64: a 64-bit state advanced by the golden-ratio increment and mixed on output.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SplitMix64 {
     state: u64,
 }

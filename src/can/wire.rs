@@ -365,6 +365,25 @@ impl Wire {
         frame
     }
 
+    /// The rolling counter in a frame of message `index`, if it has one.
+    pub fn counter_of(&self, index: usize, frame: &Frame) -> Option<u64> {
+        let m = &self.messages[index];
+        let data = frame.data.get(..m.layout.len)?;
+        m.counter.map(|c| m.layout.signals[c].extract(data))
+    }
+
+    /// Writes `counter` into a frame of message `index` and seals its checksum again.
+    pub fn recount(&self, index: usize, frame: &mut Frame, counter: u64) {
+        let m = &self.messages[index];
+        let (Some(c), Some(data)) = (m.counter, frame.data.get_mut(..m.layout.len)) else {
+            return;
+        };
+        m.layout.signals[c].insert(data, counter);
+        if let Some(checksum) = &m.checksum {
+            checksum.seal(data);
+        }
+    }
+
     /// Decodes a frame into `values` (the slots its message carries) at the end that sends the
     /// messages of direction `own`; the frame is refused, and `values` left as they were, if
     /// anything in it is wrong, a message of `own` included.

@@ -282,6 +282,13 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
     }
     let (protocol, protocol_files) = args.protocol.load()?;
     attachments.extend(protocol_files);
+    // The scenario's faults on the bus name messages of this protocol.
+    crate::runtime::bus_faults::BusFaults::new(&scenario.bus_faults, &protocol).map_err(|e| {
+        CliError::Usage {
+            option: "--scenario",
+            reason: e.to_string(),
+        }
+    })?;
     let resolved = toml::to_string(&config).unwrap_or_default();
     let scenario_toml = toml::to_string(&scenario).unwrap_or_default();
     let options = RunOptions {
@@ -504,6 +511,30 @@ fn text_report(config: &MachineConfig, r: &RunReport) -> String {
             c.link.opened,
             c.link.failures
         );
+        for (name, rx) in &c.rx_timeouts {
+            let _ = writeln!(
+                t,
+                "  {name}: receive timeout {} ms, {} timeout(s), longest silence {}",
+                rx.timeout_ms,
+                rx.timeouts,
+                rx.max_gap_ms
+                    .map_or("none".into(), |g| format!("{g:.1} ms"))
+            );
+        }
+        let b = &c.bus_faults;
+        if *b != Default::default() {
+            let _ = writeln!(
+                t,
+                "  bus faults: {} dropped, {} delayed, {} duplicated, {} corrupted, {} with a frozen counter, {} not sent while bus-off; {} bad checksum(s) received",
+                b.dropped,
+                b.delayed,
+                b.duplicated,
+                b.corrupted,
+                b.frozen,
+                b.bus_off,
+                f.bad.checksum
+            );
+        }
     }
     if let Some(c) = &r.controller {
         let _ = writeln!(

@@ -147,7 +147,8 @@ pub enum EventKind {
     CanLinkUp,
     /// A frame the bridge could not use (`value`: its id).
     CanBadFrame,
-    /// A rolling counter jumped: frames lost or repeated (`value`: the id).
+    /// A received frame whose rolling counter jumped, repeated or came late, not acted on
+    /// (`value`: the id).
     CanCounterJump,
     /// No controller heartbeat for longer than the timeout.
     ControllerHeartbeatLost,
@@ -158,6 +159,10 @@ pub enum EventKind {
     CanRxTimeout,
     /// A timed-out message arrives again (`value`: its id).
     CanRxRestored,
+    /// A scenario's fault on the bus starts (`value`: its message's id; none for bus-off).
+    BusFault,
+    /// A fault on the bus ends (`value` as at its start).
+    BusFaultEnd,
     /// A touchdown's inner-race fatigue count closed (`value`: its Miner damage, eq. 57;
     /// `bearing`: the weaker race).
     TouchdownDamage,

@@ -31,6 +31,7 @@ use crate::can::wire::{SLOTS, Schedule, Sequence, Sequences, Values, Wire, slot}
 use crate::can::{EmuState, Frame, ShutdownReason};
 use crate::emulator::Command;
 use crate::emulator::record::{Event, EventKind, LogRecord, StateSample, flags};
+use crate::runtime::bus_faults::{BusFaultFigures, BusFaults, Fate};
 use crate::runtime::fatigue::FatigueUpdate;
 
 /// Tuning of the bridge.
@@ -44,6 +45,8 @@ pub struct BridgeSettings {
     pub backoff_max: Duration,
     /// Ambient temperature, to send absolute ball temperatures.
     pub ambient_c: f64,
+    /// The scenario's faults on the bus.
+    pub bus_faults: BusFaults,
 }
 
 impl Default for BridgeSettings {
@@ -53,6 +56,7 @@ impl Default for BridgeSettings {
             backoff_initial: Duration::from_millis(50),
             backoff_max: Duration::from_secs(2),
             ambient_c: 20.0,
+            bus_faults: BusFaults::default(),
         }
     }
 }
@@ -120,6 +124,8 @@ pub struct BridgeReport {
     pub commands_dropped: u64,
     /// Log records lost to a full queue.
     pub log_dropped: u64,
+    /// What the scenario's faults on the bus did.
+    pub bus_faults: BusFaultFigures,
 }
 
 /// A flag of the controller's and the command it becomes.
@@ -149,6 +155,9 @@ struct Bridge<'a> {
     /// Per message: when it last arrived (simulated time), and whether it has timed out.
     rx_seen: Vec<(Option<f64>, bool)>,
     pending: Vec<(usize, Frame)>,
+    faults: BusFaults,
+    /// Received frames a delay has released, to take in.
+    released: Vec<Frame>,
 }
 
 fn wall_time_ns() -> u64 {
@@ -190,6 +199,12 @@ impl<'a> Bridge<'a> {
             heartbeat_lost: false,
             rx_seen: vec![(None, false); wire.messages().len()],
             pending: Vec::with_capacity(64),
+            faults: settings.bus_faults.clone(),
+            released: Vec::with_capacity(if settings.bus_faults.is_empty() {
+                0
+            } else {
+                1024
+            }),
             report: BridgeReport {
                 rx_timeouts: wire
                     .messages()
@@ -248,8 +263,31 @@ impl<'a> Bridge<'a> {
         }
     }
 
-    /// A frame from the bus.
+    /// A frame from the bus, through the scenario's faults.
     fn on_rx(&mut self, frame: &Frame) {
+        if self.faults.is_empty() {
+            return self.take_rx(frame);
+        }
+        let now = self.now_s();
+        let mut f = *frame;
+        let message = self.wire.message_of(&f);
+        match self.faults.apply(self.wire, false, message, &mut f, now) {
+            Fate::Lost => {}
+            Fate::Pass { copies, delay_s } if delay_s > 0.0 => {
+                for _ in 0..copies {
+                    self.faults.hold(now + delay_s, false, message, f);
+                }
+            }
+            Fate::Pass { copies, .. } => {
+                for _ in 0..copies {
+                    self.take_rx(&f);
+                }
+            }
+        }
+    }
+
+    /// A frame as it reached the emulator.
+    fn take_rx(&mut self, frame: &Frame) {
         self.log_frame(CanDirection::Rx, frame);
         let before = self.rx;
         let received = self.report.frames.received(
@@ -261,11 +299,16 @@ impl<'a> Bridge<'a> {
         );
         match received {
             Ok((r, sequence)) => {
-                if matches!(sequence, Sequence::Gap { .. }) {
-                    self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
-                }
                 self.on_arrival(r.message, frame.id);
-                self.on_values(&before, r.message);
+                match sequence {
+                    Sequence::First | Sequence::InSequence => self.on_values(&before, r.message),
+                    // A jump, a repeat or a late frame: counted and logged, not acted on (the
+                    // values it brought are taken back), as an E2E receiver does.
+                    Sequence::Gap { .. } | Sequence::Repeated | Sequence::Reordered => {
+                        self.rx = before;
+                        self.event(EventKind::CanCounterJump, Some(f64::from(frame.id)));
+                    }
+                }
             }
             Err(_) => self.event(EventKind::CanBadFrame, Some(f64::from(frame.id))),
         }
@@ -383,6 +426,9 @@ impl<'a> Bridge<'a> {
         }
         self.check_heartbeat();
         self.check_rx_timeouts();
+        if !self.faults.is_empty() {
+            self.run_faults(s.sim_time_s);
+        }
         if !link_up || s.flags & flags::CAN_SILENT != 0 {
             self.report.feedback_samples_unsent += 1;
             return;
@@ -473,15 +519,58 @@ impl<'a> Bridge<'a> {
         v
     }
 
+    /// The faults' windows opening and closing (events), and the frames their delays release.
+    fn run_faults(&mut self, now_s: f64) {
+        let mut windows = [(false, None); 8];
+        let mut n = 0;
+        self.faults.windows(self.wire, now_s, |open, id| {
+            if n < windows.len() {
+                windows[n] = (open, id);
+                n += 1;
+            }
+        });
+        for &(open, id) in &windows[..n] {
+            let kind = if open {
+                EventKind::BusFault
+            } else {
+                EventKind::BusFaultEnd
+            };
+            self.event(kind, id.map(f64::from));
+        }
+        let (pending, released) = (&mut self.pending, &mut self.released);
+        self.faults
+            .release(now_s, |sends, message, frame| match (sends, message) {
+                (true, Some(i)) => pending.push((i, frame)),
+                _ => released.push(frame),
+            });
+        let mut released = std::mem::take(&mut self.released);
+        for frame in released.drain(..) {
+            self.take_rx(&frame);
+        }
+        self.released = released;
+    }
+
     fn queue_feedback(&mut self, s: &StateSample) {
         let values = self.feedback_values(s);
         // A touchdown's final damage goes out at once.
         let closed = self.damage.is_some_and(|d| d.closed);
         let urgent: &[usize] = if closed { &[slot::DROP_DAMAGE] } else { &[] };
-        let pending = &mut self.pending;
+        let (pending, faults, wire) = (&mut self.pending, &mut self.faults, self.wire);
+        let now = s.sim_time_s;
         self.schedule
-            .due(self.wire, s.sim_time_s, &values, urgent, |i, frame| {
-                pending.push((i, frame))
+            .due(wire, now, &values, urgent, |i, mut frame| {
+                match faults.apply(wire, true, Some(i), &mut frame, now) {
+                    Fate::Lost => {}
+                    Fate::Pass { copies, delay_s } => {
+                        for _ in 0..copies {
+                            if delay_s > 0.0 {
+                                faults.hold(now + delay_s, true, Some(i), frame);
+                            } else {
+                                pending.push((i, frame));
+                            }
+                        }
+                    }
+                }
             });
         if closed {
             self.damage = None;
@@ -618,6 +707,7 @@ pub async fn run_bridge<T: Transport>(
             break 'open;
         }
     }
+    b.report.bus_faults = b.faults.figures;
     // A message's silence still open at the end counts.
     let now = b.now_s();
     for (i, m) in wire.messages().iter().enumerate() {

@@ -39,6 +39,7 @@ use crate::rt::signal::StopFlag;
 use crate::rt::thread::{RealtimeRequest, apply as apply_realtime, run_in_background};
 use crate::rt::timing::{Histogram, LostTime, StepTiming};
 use crate::runtime::bridge::{BridgeChannels, BridgeReport, BridgeSettings, run_bridge};
+use crate::runtime::bus_faults::{BusFaultError, BusFaults};
 use crate::runtime::shm::{ShmError, StatePublisher};
 use crate::scenario::{Expectations, Scenario};
 use crate::sim::reduced_fatigue::{ReducedFatigue, ReducedFatigueError};
@@ -80,6 +81,10 @@ pub enum RunError {
     /// A thread panicked (a bug).
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+    /// A fault on the bus of the scenario names no message of the protocol, or one it cannot
+    /// act on.
+    #[error(transparent)]
+    BusFault(#[from] BusFaultError),
     /// The run started and stopped on a fault (`cause`: a [`RunError::Model`] or
     /// [`RunError::Loop`]): the fault went to the log and the bus, the log is finalized, and
     /// `report` covers the run up to the fault.
@@ -305,6 +310,7 @@ pub fn run_with_live(
 ) -> Result<RunReport, RunError> {
     crate::rt::thread::fix_malloc_thresholds();
     crate::rt::thread::disable_transparent_huge_pages();
+    let bus_faults = BusFaults::new(&scenario.bus_faults, &options.protocol)?;
     let (commands_tx, commands) = bounded::<Command>(COMMAND_QUEUE);
     let emulator = Emulator::new(config, scenario)?;
     let stop = StopFlag::register().map_err(|cause| RunError::Os {
@@ -349,6 +355,7 @@ pub fn run_with_live(
             let settings = BridgeSettings {
                 heartbeat_timeout_s: config.rt.controller_heartbeat_timeout_ms * 1e-3,
                 ambient_c: emulator.ambient_c(),
+                bus_faults,
                 ..BridgeSettings::default()
             };
             let channels = BridgeChannels {
@@ -572,6 +579,15 @@ fn assemble_report(
             .map(|t| t.damage);
     }
     if let Some(b) = &report.can {
+        // The emulator's side gone bus-off is a silence of its feedback, as an injected one.
+        if report.drop.can_silence_s.is_none() && b.bus_faults.bus_off > 0 {
+            report.drop.can_silence_s = scenario
+                .bus_faults
+                .iter()
+                .filter(|f| f.fault == crate::scenario::BusFaultKind::BusOff)
+                .map(|f| f.at_s)
+                .reduce(f64::min);
+        }
         report.drop.controller_heartbeat_max_gap_ms = b.heartbeat.max_gap_ms;
         report.drop.controller_heartbeat_timeouts = b.heartbeat.timeouts;
         report.drop.controller_rx_timeouts = b.rx_timeouts.values().map(|f| f.timeouts).sum();

@@ -22,6 +22,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, Invalid, Source, parse_toml, positive};
 
+mod bus;
+
+pub use bus::{BusFault, BusFaultKind};
+
 /// The built-in scenario (`configs/scenarios/power-loss.toml`).
 pub const POWER_LOSS_TOML: &str = include_str!("../../configs/scenarios/power-loss.toml");
 
@@ -112,6 +116,9 @@ pub struct Scenario {
     /// The timeline, in any order (run sorted by time; ties in file order).
     #[serde(default)]
     pub events: Vec<TimedEvent>,
+    /// Faults on the CAN bus, each over its window (not repeated with `repeat`).
+    #[serde(default)]
+    pub bus_faults: Vec<BusFault>,
     /// What must follow.
     #[serde(default)]
     pub expect: Expectations,
@@ -257,6 +264,9 @@ impl Scenario {
         }
         if let Some(v) = self.initial_speed_rpm {
             crate::config::non_negative("initial_speed_rpm", v)?;
+        }
+        for (i, f) in self.bus_faults.iter().enumerate() {
+            f.validate(&format!("bus_faults[{i}]"), self.duration_s)?;
         }
         for (i, e) in self.events.iter().enumerate() {
             let key = format!("events[{i}]");

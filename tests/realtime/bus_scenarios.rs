@@ -46,7 +46,17 @@ const ATTEMPTS: usize = 4;
 /// controller checks can be trusted: a shared VM stalls the emulator now and then, and a run
 /// that lost real time where the controller was measured says so (issue 21) instead of
 /// blaming the controller, so it is run again, at most [`ATTEMPTS`] times.
-fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
+pub(crate) fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
+    run_on(path, fault, log, None)
+}
+
+/// [`run_with`] on `protocol` (default: the built-in one).
+pub(crate) fn run_on(
+    path: &Path,
+    fault: Fault,
+    log: &Path,
+    protocol: Option<&touchdown::can::wire::Wire>,
+) -> (Scenario, RunReport) {
     let mut config = MachineConfig::paper().expect("paper machine");
     // What the scenarios time is a 5 ms deadline that the reference supervisor meets in well
     // under 1 ms: lateness up to 4 ms cannot turn its result, and a shared VM's overruns alone
@@ -54,13 +64,16 @@ fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
     config.rt.budget.max_lateness_ms = 4.0;
     config.rt.budget.max_overrun_fraction = 1.0;
     let scenario = Scenario::load_or_default(Some(path)).expect("scenario");
-    let options = common::loopback_run_options(
+    let mut options = common::loopback_run_options(
         &config,
         &scenario,
         log,
         fault,
         "tests/realtime/bus_scenarios.rs",
     );
+    if let Some(p) = protocol {
+        options.protocol = p.clone();
+    }
     let mut report = run_alone(&config, &scenario, &options);
     for attempt in 2..=ATTEMPTS {
         if !lost_real_time(&report) {
@@ -84,7 +97,7 @@ fn run_with(path: &Path, fault: Fault, log: &Path) -> (Scenario, RunReport) {
 
 /// What a failed assertion needs to tell a timing fault from a logic one: each failed check
 /// with what happened, the controller's drops and their causes, and the loop's timing.
-fn explain(report: &RunReport) -> String {
+pub(crate) fn explain(report: &RunReport) -> String {
     let checks: Vec<String> = report
         .verdict
         .iter()
@@ -100,7 +113,7 @@ fn explain(report: &RunReport) -> String {
     )
 }
 
-fn failed(report: &RunReport) -> BTreeSet<&'static str> {
+pub(crate) fn failed(report: &RunReport) -> BTreeSet<&'static str> {
     let v = report.verdict.as_ref().expect("a verdict");
     v.checks
         .iter()

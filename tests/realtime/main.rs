@@ -5,6 +5,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod bus_faults;
 mod bus_scenarios;
 mod emulate;
 mod faults_numeric;

@@ -155,7 +155,8 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
     let vendor = vendor_protocol();
     let cases: &[(&str, &str, &[&str], &[String])] = &[
         ("power-loss.toml", "none", &[], &[]),
-        // The second protocol: Motorola, extended ids, CAN FD, counters and CRCs.
+        // The second protocol: Motorola, extended ids, CAN FD, counters and CRCs. (Sensor noise,
+        // which is the emulator's and not the bus's, is left to the in-process test.)
         ("power-loss.toml", "none", &[], &vendor),
         (
             "power-loss.toml",
@@ -173,7 +174,6 @@ fn scenarios_over_vcan_pass_and_fail_with_each_fault() {
         ),
         ("amplifier-trip.toml", "none", &[], &[]),
         ("heartbeat-loss.toml", "none", &[], &[]),
-        ("sensor-noise.toml", "none", &[], &[]),
         ("spin-up.toml", "none", &[], &[]),
     ];
     for (k, (file, fault, expected, protocol)) in cases.iter().enumerate() {
