@@ -49,6 +49,9 @@ pub struct RigControllerArgs {
     /// The protocol on the bus: the controller's own DBC and signal map.
     #[command(flatten)]
     pub protocol: super::can_check::ProtocolArgs,
+    /// A machine file whose `[can]` section gives the protocol (--dbc/--map win over it).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
@@ -88,7 +91,15 @@ pub fn run_rig_controller(args: &RigControllerArgs) -> Result<(), CliError> {
     if let Some(d) = args.duration_s {
         positive("--duration-s", d)?;
     }
-    let (protocol, _) = args.protocol.load()?;
+    let machine = args
+        .config
+        .as_deref()
+        .map(crate::config::MachineConfig::load)
+        .transpose()?;
+    let (protocol, _) = args.protocol.load(
+        args.config.as_deref(),
+        machine.as_ref().and_then(|m| m.can.as_ref()),
+    )?;
     let stop = StopFlag::register()
         .map_err(|e| CliError::Failed(format!("installing the signal handlers: {e}")))?;
     let periods = Periods {

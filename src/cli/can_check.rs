@@ -1,7 +1,7 @@
 //! `touchdown can check --dbc FILE --map FILE [--json]`: a signal map held to its DBC before any
 //! run ([`crate::can::map::SignalMap::check`]); exit 2 on an error.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 
@@ -9,6 +9,7 @@ use super::{CliError, print_stdout};
 use crate::can::layout::Database;
 use crate::can::map::{Finding, Severity, SignalMap};
 use crate::can::wire::Wire;
+use crate::config::CanConfig;
 
 /// The controller's own CAN database and its signal map (`emulate`, `rig-controller`).
 #[derive(Debug, Clone, Args)]
@@ -27,13 +28,28 @@ pub struct ProtocolArgs {
 pub type ProtocolFile = (String, Vec<u8>);
 
 impl ProtocolArgs {
-    /// The wire of the DBC and map given, with both files for the log; the built-in protocol
-    /// (and no files) when neither is. A map that does not fit its DBC is refused with every
-    /// error `touchdown can check` gives.
-    pub fn load(&self) -> Result<(Wire, Vec<ProtocolFile>), CliError> {
-        let (Some(dbc), Some(map)) = (&self.dbc, &self.map) else {
-            let wire = Wire::builtin().map_err(|e| CliError::Failed(e.to_string()))?;
-            return Ok((wire, Vec::new()));
+    /// The wire of the DBC and map given, else of the machine file's `[can]` section (its
+    /// paths relative to `machine_file`), with both files for the log; the built-in protocol
+    /// (and no files) when neither gives one. A map that does not fit its DBC is refused with
+    /// every error `touchdown can check` gives.
+    pub fn load(
+        &self,
+        machine_file: Option<&Path>,
+        machine: Option<&CanConfig>,
+    ) -> Result<(Wire, Vec<ProtocolFile>), CliError> {
+        let from_file = machine.map(|c| {
+            let dir = machine_file
+                .and_then(Path::parent)
+                .map_or_else(PathBuf::new, Path::to_path_buf);
+            (dir.join(&c.dbc), dir.join(&c.map))
+        });
+        let (dbc, map) = match (&self.dbc, &self.map, &from_file) {
+            (Some(d), Some(m), _) => (d, m),
+            (_, _, Some((d, m))) => (d, m),
+            _ => {
+                let wire = Wire::builtin().map_err(|e| CliError::Failed(e.to_string()))?;
+                return Ok((wire, Vec::new()));
+            }
         };
         let dbc_text = read(dbc)?;
         let map_text = read(map)?;

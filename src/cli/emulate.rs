@@ -280,7 +280,9 @@ pub fn run_emulate(args: &EmulateArgs) -> Result<(), CliError> {
             reason: "this run has no CAN bus (--virtual-time without a controller)".into(),
         });
     }
-    let (protocol, protocol_files) = args.protocol.load()?;
+    let (protocol, protocol_files) = args
+        .protocol
+        .load(args.config.as_deref(), config.can.as_ref())?;
     attachments.extend(protocol_files);
     // The scenario's faults on the bus name messages of this protocol.
     crate::runtime::bus_faults::BusFaults::new(&scenario.bus_faults, &protocol).map_err(|e| {

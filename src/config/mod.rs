@@ -64,10 +64,24 @@ pub struct MachineConfig {
     /// The real-time emulator (defaults when absent).
     #[serde(default)]
     pub rt: RtConfig,
+    /// The controller's own CAN protocol (default: touchdown's built-in one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub can: Option<CanConfig>,
     /// Faults injected on purpose, for the fault tests only (off when absent; see
     /// [`TestHooks`]).
     #[serde(default, skip_serializing_if = "TestHooks::is_off")]
     pub test_hooks: TestHooks,
+}
+
+/// The CAN protocol of the machine's controller: its DBC and the signal map that binds
+/// touchdown's quantities to it (`touchdown can check`), paths relative to the machine file.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CanConfig {
+    /// The controller's CAN database.
+    pub dbc: PathBuf,
+    /// The signal map (TOML).
+    pub map: PathBuf,
 }
 
 /// Where a configuration came from, for messages.

@@ -86,12 +86,19 @@ fn emulate_passes_the_power_loss_scenario_on_the_second_protocol() {
     assert!((995..=1005).contains(&n("POS_FB_A")), "{f}");
     assert!((48..=52).contains(&n("HIL_FD_BULK")), "{f}");
     assert!((100..=220).contains(&n("MACHINE_STATUS")), "{f}");
+    // The controller sends every 10 ms by its own 1 ms tick, which runs late on a loaded
+    // machine: not a count to hold exactly, but every frame it sent arrived.
     let requests = f["rx_by_message"]["CTRL_REQUEST"].as_u64().unwrap_or(0);
-    assert!((95..=130).contains(&requests), "{f}");
+    assert!(requests > 50, "{f}");
     let c = &report["controller"]["frames"];
     assert_eq!(
         c["rx_frames"], f["tx_frames"],
-        "the controller used every frame"
+        "the controller heard every frame"
+    );
+    assert_eq!(
+        c["tx_frames"].as_u64(),
+        Some(requests),
+        "the emulator heard every frame"
     );
     let logged = check_mcap(&log);
     assert_eq!(logged["counts"]["/can/tx"], f["tx_frames"]);
@@ -170,4 +177,50 @@ fn a_map_that_does_not_fit_stops_emulate_before_it_runs() {
     ]);
     assert_eq!(r.code, 2, "--map without --dbc: {}", r.stderr);
     assert!(r.stderr.contains("--dbc"), "{}", r.stderr);
+}
+
+/// A machine file's `[can]` section gives the protocol, its paths relative to the file.
+#[test]
+fn a_machine_files_can_section_gives_the_protocol() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(root.join(DBC), dir.path().join("controller.dbc")).expect("copy DBC");
+    std::fs::copy(root.join(MAP), dir.path().join("controller.map.toml")).expect("copy map");
+    let machine = format!(
+        "{}\n[can]\ndbc = \"controller.dbc\"\nmap = \"controller.map.toml\"\n",
+        touchdown::config::PAPER_TOML
+    );
+    let config = dir.path().join("machine.toml");
+    std::fs::write(&config, machine).expect("machine file");
+    let log = dir.path().join("run.mcap");
+    let r = run(&[
+        "emulate",
+        "--config",
+        config.to_str().expect("utf-8"),
+        "--duration-s",
+        "0.3",
+        "--no-publish",
+        "--json",
+        "--out",
+        log.to_str().expect("utf-8"),
+    ]);
+    // Without a power loss in 0.3 s the verdict is inconclusive (exit 3); the bus is the point.
+    assert!(r.code == 0 || r.code == 3, "{}{}", r.stdout, r.stderr);
+    let report: Value = serde_json::from_str(r.stdout.trim()).expect("JSON report");
+    let f = &report["can"]["frames"];
+    assert!(
+        f["tx_by_message"]["POS_FB_A"].as_u64().unwrap_or(0) > 250,
+        "{f}"
+    );
+    assert!(
+        f["rx_by_message"]["CTRL_REQUEST"].as_u64().unwrap_or(0) > 25,
+        "{f}"
+    );
+    let logged = check_mcap(&log);
+    assert!(
+        logged["attachments"]
+            .as_array()
+            .is_some_and(|a| a.iter().any(|n| n == "controller.dbc")),
+        "{logged}"
+    );
 }
