@@ -6,9 +6,7 @@
 use crate::common;
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 
 use proptest::prelude::*;
 use touchdown::can::counters::FrameCounters;
@@ -813,43 +811,9 @@ fn encoding_and_decoding_do_not_allocate() {
 
 // ---- the cantools oracle ----
 
-fn cantools_python() -> PathBuf {
-    let python = common::oracle_python();
-    let ok = Command::new(&python)
-        .args(["-c", "import cantools"])
-        .status()
-        .is_ok_and(|s| s.success());
-    assert!(
-        ok,
-        "{} has no `cantools`: run scripts/setup.sh first",
-        python.display()
-    );
-    python
-}
-
 fn cantools(request: &serde_json::Value) -> serde_json::Value {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let mut child = Command::new(cantools_python())
-        .arg(root.join("scripts/cantools_oracle.py"))
-        .arg(root.join("configs/touchdown.dbc"))
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("python runs");
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(request.to_string().as_bytes())
-        .expect("write the request");
-    let out = child.wait_with_output().expect("python finishes");
-    assert!(
-        out.status.success(),
-        "cantools_oracle.py failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("cantools_oracle prints JSON")
+    let dbc = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/touchdown.dbc");
+    common::stdin_oracle("cantools_oracle.py", &[&dbc], request)
 }
 
 /// A deterministic generator, so the oracle sees the same frames every run.

@@ -4,15 +4,13 @@
 //! bits, 64-bit integers, value tables, start values), its description, and random raw values
 //! of every signal encoded and decoded bit for bit both ways.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 use serde_json::{Value, json};
 use touchdown::can::layout::{Database, FrameLayout, Mux, RawKind, SignalLayout};
 use touchdown::rng::SplitMix64;
 
-use crate::common::oracle_python;
+use crate::common::stdin_oracle;
 
 fn vendor_dbc() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/vendor-style.dbc")
@@ -34,28 +32,7 @@ fn load() -> Database {
 
 /// cantools on `dbc` with `request`.
 fn cantools_on(dbc: &Path, request: &Value) -> Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/cantools_layout_oracle.py");
-    let mut child = Command::new(oracle_python())
-        .arg(script)
-        .arg(dbc)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("python runs");
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(request.to_string().as_bytes())
-        .expect("request written");
-    let out = child.wait_with_output().expect("python ends");
-    assert!(
-        out.status.success(),
-        "cantools failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON")
+    stdin_oracle("cantools_layout_oracle.py", &[dbc], request)
 }
 
 #[test]

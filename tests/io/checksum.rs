@@ -1,39 +1,15 @@
 //! The frame checksums (`touchdown::can::checksum`) against Python `crccheck`, an independent
 //! implementation, on random frames of every length a CAN FD frame can have.
 
-use std::io::Write;
-use std::path::Path;
-use std::process::{Command, Stdio};
-
 use serde_json::{Value, json};
 use touchdown::can::checksum::{Algorithm, Checksum};
 use touchdown::can::layout::FD_LENGTHS;
 use touchdown::rng::SplitMix64;
 
-use crate::common::oracle_python;
+use crate::common::stdin_oracle;
 
 fn crccheck(request: &Value) -> Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/crc_oracle.py");
-    let mut child = Command::new(oracle_python())
-        .arg(script)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("python runs");
-    child
-        .stdin
-        .take()
-        .expect("stdin")
-        .write_all(request.to_string().as_bytes())
-        .expect("request written");
-    let out = child.wait_with_output().expect("python ends");
-    assert!(
-        out.status.success(),
-        "crccheck failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("JSON")
+    stdin_oracle("crc_oracle.py", &[], request)
 }
 
 #[test]
