@@ -5,23 +5,15 @@ declares it. Usage: wire_oracle.py DBC < request.json, with the request
 {"frames": [{"message": NAME, "hex": DATA}, ...],
  "checksums": {NAME: {"byte": B, "first": F, "last": L, "algorithm": A, "data_id": D}}}.
 Prints {"decoded": [{signal: value or value-table name}, ...], "checksum_ok": [bool or null]}.
-E2E profile 1 is CRC-8 with the J1850 polynomial from 0x00, no final XOR, over the data id's
-low byte, its high byte, then the bytes (AUTOSAR E2E protocol specification, profile 1)."""
+E2E profile 1 is crc_oracle.py's (the script beside this one)."""
 import json
 import sys
 
 import cantools
 from crccheck.checksum import Checksum8, ChecksumXor8
-from crccheck.crc import Crc8Autosar, Crc8Base, Crc8SaeJ1850
+from crccheck.crc import Crc8Autosar, Crc8SaeJ1850
 
-
-class Crc8E2eProfile1(Crc8Base):
-    _width = 8
-    _poly = 0x1D
-    _initvalue = 0x00
-    _reflect_input = False
-    _reflect_output = False
-    _xor_output = 0x00
+from crc_oracle import Crc8E2eProfile1
 
 
 def checksum(spec, data):

@@ -96,12 +96,7 @@ impl FrameCounters {
         let name = wire
             .message_of(frame)
             .map_or("other", |i| wire.messages()[i].layout.name.as_str());
-        match self.rx_by_message.get_mut(name) {
-            Some(n) => *n += 1,
-            None => {
-                self.rx_by_message.insert(name.to_string(), 1);
-            }
-        }
+        bump(&mut self.rx_by_message, name);
         let received = wire
             .decode(frame, own, values)
             .inspect_err(|e| self.bad.count(e))?;
@@ -124,11 +119,16 @@ impl FrameCounters {
     /// Counts a frame sent of message `name`.
     pub fn sent(&mut self, name: &str) {
         self.tx_frames += 1;
-        match self.tx_by_message.get_mut(name) {
-            Some(n) => *n += 1,
-            None => {
-                self.tx_by_message.insert(name.to_string(), 1);
-            }
+        bump(&mut self.tx_by_message, name);
+    }
+}
+
+/// Counts one more of `name`, allocating its key only the first time.
+fn bump(counts: &mut BTreeMap<String, u64>, name: &str) {
+    match counts.get_mut(name) {
+        Some(n) => *n += 1,
+        None => {
+            counts.insert(name.to_string(), 1);
         }
     }
 }

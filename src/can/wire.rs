@@ -29,38 +29,67 @@ pub const SLOTS: usize = QUANTITIES.len();
 /// One value per quantity of [`QUANTITIES`], in its unit; `None` where not known.
 pub type Values = [Option<f64>; SLOTS];
 
-/// The slot of each quantity in [`Values`] (its index in [`QUANTITIES`]).
+/// The slot of each quantity in [`Values`]: its index in [`QUANTITIES`], found at compile time
+/// (a key that is not there fails the build).
 pub mod slot {
     #![allow(missing_docs)]
-    pub const JOURNAL_X_A: usize = 0;
-    pub const JOURNAL_Y_A: usize = 1;
-    pub const JOURNAL_X_B: usize = 2;
-    pub const JOURNAL_Y_B: usize = 3;
-    pub const SPEED: usize = 4;
-    pub const BUS_VOLTAGE: usize = 5;
-    pub const POWER_GOOD: usize = 6;
-    pub const MAINS_PRESENT: usize = 7;
-    pub const CONTACT_A: usize = 8;
-    pub const CONTACT_B: usize = 9;
-    pub const BACKWARD_WHIRL: usize = 10;
-    pub const FORCE_A: usize = 11;
-    pub const FORCE_B: usize = 12;
-    pub const BALL_TEMP_A: usize = 13;
-    pub const BALL_TEMP_B: usize = 14;
-    pub const DROPS_TO_FAILURE: usize = 15;
-    pub const DROP_DAMAGE: usize = 16;
-    pub const EMULATOR_STATE: usize = 17;
-    pub const SIM_TIME: usize = 18;
-    pub const OVERRUNS: usize = 19;
-    pub const LEVITATION_ENABLE: usize = 20;
-    pub const AMPLIFIER_ENABLE: usize = 21;
-    pub const BRAKE: usize = 22;
-    pub const RELEVITATE: usize = 23;
-    pub const SPEED_SETPOINT: usize = 24;
-    pub const SHUTDOWN_REQUEST: usize = 25;
-    pub const SHUTDOWN_REASON: usize = 26;
-    pub const CONTROLLER_ALIVE: usize = 27;
-    pub const CONTROLLER_STATE: usize = 28;
+    use super::QUANTITIES;
+
+    const fn same(a: &str, b: &str) -> bool {
+        let (a, b) = (a.as_bytes(), b.as_bytes());
+        if a.len() != b.len() {
+            return false;
+        }
+        let mut i = 0;
+        while i < a.len() {
+            if a[i] != b[i] {
+                return false;
+            }
+            i += 1;
+        }
+        true
+    }
+
+    const fn of(key: &str) -> usize {
+        let mut i = 0;
+        while i < QUANTITIES.len() {
+            if same(QUANTITIES[i].key, key) {
+                return i;
+            }
+            i += 1;
+        }
+        panic!("no such quantity")
+    }
+
+    pub const JOURNAL_X_A: usize = of("journal_x_a");
+    pub const JOURNAL_Y_A: usize = of("journal_y_a");
+    pub const JOURNAL_X_B: usize = of("journal_x_b");
+    pub const JOURNAL_Y_B: usize = of("journal_y_b");
+    pub const SPEED: usize = of("speed");
+    pub const BUS_VOLTAGE: usize = of("bus_voltage");
+    pub const POWER_GOOD: usize = of("power_good");
+    pub const MAINS_PRESENT: usize = of("mains_present");
+    pub const CONTACT_A: usize = of("contact_a");
+    pub const CONTACT_B: usize = of("contact_b");
+    pub const BACKWARD_WHIRL: usize = of("backward_whirl");
+    pub const FORCE_A: usize = of("force_a");
+    pub const FORCE_B: usize = of("force_b");
+    pub const BALL_TEMP_A: usize = of("ball_temp_a");
+    pub const BALL_TEMP_B: usize = of("ball_temp_b");
+    pub const DROPS_TO_FAILURE: usize = of("drops_to_failure");
+    pub const DROP_DAMAGE: usize = of("drop_damage");
+    pub const EMULATOR_STATE: usize = of("emulator_state");
+    pub const SIM_TIME: usize = of("sim_time");
+    pub const OVERRUNS: usize = of("overruns");
+    pub const LEVITATION_ENABLE: usize = of("levitation_enable");
+    pub const AMPLIFIER_ENABLE: usize = of("amplifier_enable");
+    pub const BRAKE: usize = of("brake");
+    pub const RELEVITATE: usize = of("relevitate");
+    pub const SPEED_SETPOINT: usize = of("speed_setpoint");
+    pub const SHUTDOWN_REQUEST: usize = of("shutdown_request");
+    pub const SHUTDOWN_REASON: usize = of("shutdown_reason");
+    pub const CONTROLLER_ALIVE: usize = of("controller_alive");
+    pub const CONTROLLER_STATE: usize = of("controller_state");
 }
 
 /// Why a DBC and a map cannot make a wire.

@@ -117,14 +117,6 @@ impl Endpoint<'_> {
     fn queue(&mut self, out: &Outgoing) {
         let now_s = self.now_s();
         let tx = &mut self.tx;
-        let mut urgent = [0usize; 8];
-        let mut n = 0;
-        let mut mark = |slots: &[usize]| {
-            for &s in slots {
-                urgent[n] = s;
-                n += 1;
-            }
-        };
         if let Some(reason) = out.shutdown {
             tx[slot::SHUTDOWN_REQUEST] = flag(true);
             tx[slot::SHUTDOWN_REASON] = Some(f64::from(reason as u8));
@@ -138,20 +130,26 @@ impl Endpoint<'_> {
             tx[slot::BRAKE] = flag(c.brake);
             tx[slot::RELEVITATE] = flag(false);
             tx[slot::SPEED_SETPOINT] = Some(c.speed_setpoint_rpm);
-            mark(&[slot::SPEED_SETPOINT]);
         }
         if let Some((alive, state)) = out.heartbeat {
             tx[slot::CONTROLLER_ALIVE] = Some(f64::from(alive));
             tx[slot::CONTROLLER_STATE] = Some(f64::from(ctrl_state(state) as u8));
-            mark(&[slot::CONTROLLER_ALIVE]);
         }
         if self.supervisor.heartbeat_stopped(now_s) {
             tx[slot::CONTROLLER_ALIVE] = None;
             tx[slot::CONTROLLER_STATE] = None;
         }
+        // A new setpoint and a new heartbeat go out as the supervisor gives them.
+        let both = [slot::SPEED_SETPOINT, slot::CONTROLLER_ALIVE];
+        let urgent: &[usize] = match (out.command.is_some(), out.heartbeat.is_some()) {
+            (true, true) => &both,
+            (true, false) => &both[..1],
+            (false, true) => &both[1..],
+            (false, false) => &[],
+        };
         let pending = &mut self.pending;
         self.schedule
-            .due(self.wire, now_s, &self.tx, &urgent[..n], |i, frame| {
+            .due(self.wire, now_s, &self.tx, urgent, |i, frame| {
                 pending.push((i, frame))
             });
     }

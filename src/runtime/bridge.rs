@@ -156,8 +156,6 @@ struct Bridge<'a> {
     rx_seen: Vec<(Option<f64>, bool)>,
     pending: Vec<(usize, Frame)>,
     faults: BusFaults,
-    /// Received frames a delay has released, to take in.
-    released: Vec<Frame>,
 }
 
 fn wall_time_ns() -> u64 {
@@ -200,11 +198,6 @@ impl<'a> Bridge<'a> {
             rx_seen: vec![(None, false); wire.messages().len()],
             pending: Vec::with_capacity(64),
             faults: settings.bus_faults.clone(),
-            released: Vec::with_capacity(if settings.bus_faults.is_empty() {
-                0
-            } else {
-                1024
-            }),
             report: BridgeReport {
                 rx_timeouts: wire
                     .messages()
@@ -521,33 +514,21 @@ impl<'a> Bridge<'a> {
 
     /// The faults' windows opening and closing (events), and the frames their delays release.
     fn run_faults(&mut self, now_s: f64) {
-        let mut windows = [(false, None); 8];
-        let mut n = 0;
-        self.faults.windows(self.wire, now_s, |open, id| {
-            if n < windows.len() {
-                windows[n] = (open, id);
-                n += 1;
-            }
-        });
-        for &(open, id) in &windows[..n] {
+        // Out of `self` while they call back into it (an empty set allocates nothing).
+        let mut faults = std::mem::take(&mut self.faults);
+        faults.windows(self.wire, now_s, |open, id| {
             let kind = if open {
                 EventKind::BusFault
             } else {
                 EventKind::BusFaultEnd
             };
             self.event(kind, id.map(f64::from));
-        }
-        let (pending, released) = (&mut self.pending, &mut self.released);
-        self.faults
-            .release(now_s, |sends, message, frame| match (sends, message) {
-                (true, Some(i)) => pending.push((i, frame)),
-                _ => released.push(frame),
-            });
-        let mut released = std::mem::take(&mut self.released);
-        for frame in released.drain(..) {
-            self.take_rx(&frame);
-        }
-        self.released = released;
+        });
+        faults.release(now_s, |sends, message, frame| match (sends, message) {
+            (true, Some(i)) => self.pending.push((i, frame)),
+            _ => self.take_rx(&frame),
+        });
+        self.faults = faults;
     }
 
     fn queue_feedback(&mut self, s: &StateSample) {

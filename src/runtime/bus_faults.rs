@@ -125,7 +125,8 @@ impl BusFaults {
         }
         Ok(Self {
             faults: active,
-            held: Vec::with_capacity(if faults.is_empty() { 0 } else { HELD_MAX }),
+            // Grows with the first delays, to HELD_MAX at most (the bridge's task, not the solver).
+            held: Vec::new(),
             figures: BusFaultFigures::default(),
         })
     }

@@ -345,6 +345,29 @@ fn fuzz_dbc_and_scenario_loaders() {
     );
 }
 
+/// Frames of the ids (with their extended flag) and lengths given, remote or not, FD or not, of
+/// any payload.
+fn frames(
+    ids: impl Strategy<Value = (u32, bool)>,
+    lens: impl Strategy<Value = u8>,
+) -> impl Strategy<Value = Frame> {
+    (ids, any::<bool>(), any::<bool>(), lens, any::<[u8; 32]>()).prop_map(
+        |((id, extended), remote, fd, len, half)| {
+            let mut data = [0u8; 64];
+            data[..32].copy_from_slice(&half);
+            data[32..].copy_from_slice(&half);
+            Frame {
+                id,
+                extended,
+                remote,
+                fd,
+                len,
+                data,
+            }
+        },
+    )
+}
+
 /// The CAN decoder on any frame: ids weighted to the protocol's, every length up to 15,
 /// remote and extended flags, any payload. A decoded frame encodes and decodes to the same
 /// message.
@@ -360,27 +383,7 @@ fn fuzz_can_decoder() {
         1 => 0u32..0x800,
         1 => any::<u32>(),
     ];
-    let frame = (
-        id,
-        any::<bool>(),
-        any::<bool>(),
-        any::<bool>(),
-        0u8..72,
-        any::<[u8; 32]>(),
-    )
-        .prop_map(|(id, extended, remote, fd, len, half)| {
-            let mut data = [0u8; 64];
-            data[..32].copy_from_slice(&half);
-            data[32..].copy_from_slice(&half);
-            Frame {
-                id,
-                extended,
-                remote,
-                fd,
-                len,
-                data,
-            }
-        });
+    let frame = frames((id, any::<bool>()), 0u8..72);
     fuzz("can/decode", frame, |frame| {
         match protocol.decode(&frame) {
             Ok(d) => {
@@ -412,26 +415,10 @@ fn fuzz_wire_decoder() {
         .iter()
         .map(|m| (m.layout.id, m.layout.extended))
         .collect();
-    let frame = (
+    let frame = frames(
         proptest::sample::select(ids),
-        any::<bool>(),
-        any::<bool>(),
         prop_oneof![3 => Just(8u8), 1 => Just(64u8), 1 => 0u8..72],
-        any::<[u8; 32]>(),
-    )
-        .prop_map(|((id, extended), remote, fd, len, half)| {
-            let mut data = [0u8; 64];
-            data[..32].copy_from_slice(&half);
-            data[32..].copy_from_slice(&half);
-            Frame {
-                id,
-                extended,
-                remote,
-                fd,
-                len,
-                data,
-            }
-        });
+    );
     fuzz("wire/decode-vendor", frame, |frame| {
         for own in [Direction::Send, Direction::Receive] {
             let mut values = [None; SLOTS];

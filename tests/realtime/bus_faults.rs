@@ -7,10 +7,10 @@
 //! protocol of configs/protocols. A fault that names no message of the protocol is refused by
 //! its key.
 
-use crate::bus_scenarios::{explain, run_on};
+use crate::bus_scenarios::{explain, run_on, scenario_files};
 use crate::common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use touchdown::can::map::SignalMap;
 use touchdown::can::wire::Wire;
@@ -26,22 +26,11 @@ fn vendor() -> Wire {
     Wire::new(&read("amb-vendor.dbc"), &map).expect("wire")
 }
 
-fn bus_scenarios() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/scenarios/bus");
-    let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .expect("configs/scenarios/bus")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
-        .collect();
-    files.sort();
-    files
-}
-
 #[test]
 fn each_bus_fault_scenario_passes_and_its_fault_shows_where_it_acts() {
     let _one = common::serial();
     let dir = tempfile::tempdir().expect("tempdir");
-    let files = bus_scenarios();
+    let files = scenario_files("configs/scenarios/bus");
     let mut kinds = Vec::new();
     for path in &files {
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("?");

@@ -15,9 +15,14 @@ use touchdown::runtime::run::{RunOptions, RunReport, run};
 use touchdown::scenario::Scenario;
 
 fn scenarios() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/scenarios");
+    scenario_files("configs/scenarios")
+}
+
+/// The scenario files (`*.toml`) of the folder `dir` of the repository, sorted.
+pub(crate) fn scenario_files(dir: &str) -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
     let mut files: Vec<_> = std::fs::read_dir(&dir)
-        .expect("configs/scenarios")
+        .expect("the scenarios' folder")
         .map(|e| e.expect("entry").path())
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
         .collect();
