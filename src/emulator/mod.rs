@@ -188,7 +188,7 @@ impl Emulator {
     /// its timeline loaded. Builds the damper table: call before the real-time loop.
     pub fn new(config: &MachineConfig, scenario: &Scenario) -> Result<Self, EmulatorError> {
         let options = Options::from_config(config);
-        let model = ReducedModel::new(config, &options)?;
+        let mut model = ReducedModel::new(config, &options)?;
         let speed_rpm = scenario
             .initial_speed_rpm
             .unwrap_or(config.rotor.drop_speed_rpm);

@@ -112,6 +112,53 @@ fn assert_balance(support: SupportKind, duration_s: f64) {
     assert!(balance.closure_error.abs() < 0.01 * lost / balance.mechanical_lost_j);
 }
 
+/// Without friction, a drop onto the fixed support loses its mechanical energy only to the
+/// contacts' damping, which counts it: the gyroscopic term taken explicitly in the
+/// kick–drift–kick step made it grow without bound instead (12.8 kJ in 0.2 s). Unbalance off,
+/// so that no external force works on the rotor.
+#[test]
+fn a_frictionless_drop_keeps_its_energy() {
+    let mut config = MachineConfig::paper().expect("paper machine");
+    config.rotor.unbalances.clear();
+    let ab = config
+        .auxiliary_bearing
+        .as_mut()
+        .expect("[auxiliary_bearing]");
+    ab.static_friction = 0.0;
+    ab.dynamic_friction = 0.0;
+    let drop = config.drop.clone().expect("[drop]");
+    let mut options = Options::from_config(&config);
+    options.support = SupportKind::Fixed;
+    let mut model = ReducedModel::new(&config, &options).expect("reduced model");
+    let rotor = Rotor::from_config(&config.rotor);
+    let (q, qd) = levitated_full_state(&config, &drop, &rotor).expect("levitated");
+    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let mut state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
+    let start = model.energy(&state);
+    let mechanical = |e: &EnergyTerms| e.lateral_kinetic_j + e.potential_j;
+    let mut out = Outputs::default();
+    let mut impacts = 0;
+    for _ in 0..2000 {
+        model
+            .step(&mut state, &Inputs::UNPOWERED, &mut out)
+            .expect("step");
+        impacts += usize::from(out.bearings.iter().any(|b| b.peak_contact_force_n > 0.0));
+    }
+    let end = model.energy(&state);
+    let dissipated: f64 = state.dissipated_j[..4].iter().sum();
+    assert!(
+        impacts > 10,
+        "the journal must hit its races: {impacts} steps in contact"
+    );
+    let drift_j = mechanical(&end) + dissipated - mechanical(&start);
+    assert!(
+        drift_j.abs() < 0.5,
+        "mechanical energy {:.3} J to {:.3} J, {dissipated:.3} J dissipated",
+        mechanical(&start),
+        mechanical(&end)
+    );
+}
+
 /// On the squirrel cage, 80 ms (the high-fidelity test's case).
 #[test]
 fn lost_spin_energy_matches_dissipation_on_the_soft_support() {
@@ -126,8 +173,8 @@ fn lost_spin_energy_matches_dissipation_in_the_damper() {
 
 /// The substep in contact: over the first impacts on the squirrel cage, a substep a tenth as
 /// long moves the penetration by less than 1%. The peak force of those impacts carries the
-/// inner race's ringing, which the default substep (a third of the race's cycle) damps: it
-/// comes out 7% low, and within 10% is asserted.
+/// inner race's ringing, which the default substep (about a quarter of the race's cycle)
+/// resolves only roughly: within 10% is asserted.
 #[test]
 fn the_contact_substep_carries_the_first_impacts() {
     let coarse = drop(SupportKind::Soft, 0.03, None);

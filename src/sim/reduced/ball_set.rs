@@ -136,12 +136,14 @@ impl ReducedModel {
             load_n: p.force_n,
             axial_n: p.axial_n,
             radial_n,
+            radial_damping_n_s_m: p.radial_damping_n_s_m,
+            rolling_damping_n_m_s: p.rolling_damping_n_m_s,
             stiffness_n_m: p.stiffness_n_m,
             deflection_m: r,
             nrm,
+            rate_m_s: rate,
+            relative_rad_s,
             inner_torque_n_m: -p.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio,
-            damping_power_w: (radial_n - p.force_n) * rate,
-            rolling_power_w: p.rolling_damping_n_m_s * relative_rad_s * relative_rad_s,
         }
     }
 }

@@ -9,15 +9,21 @@
 //!   between the rotor–inner-race line contact (eq. 36, Hunt–Crossley damping) and the
 //!   quasi-static ball set ([`BallSetRows`]: the balls' radial load for the races' offset, their
 //!   contact damping (eq. 23-24) as the offset changes and as the load zone turns against the
-//!   cage). Its mode on the two contacts (6-9 kHz at drop loads) sets the substep in contact,
-//!   about three a cycle: stable, the ringing an impact leaves damped by RK4 as well as by the
-//!   contacts, the whirl it carries converged.
+//!   cage). Its mode on the two contacts (6-9 kHz at drop loads) sets the substep in contact.
+//! - Integration: kick–drift–kick (velocity Verlet) substeps, one evaluation of the forces
+//!   each, the accelerations at a state kept in it for the next substep's first half-kick.
+//!   Stable for ω h < 2 (RK4 needs four evaluations for 2.8) and free of numerical damping.
+//!   The forces that depend on velocity are taken at the velocity predicted a kick on; the
+//!   inner race's damping (line contact, ball set radial and rolling) is implicit in the kick,
+//!   (m + h/2 C) Δ = h/2 (F − m a₀), so its stiff, damped mode keeps that limit; the gyroscopic
+//!   term gets one fixed-point pass of the implicit midpoint, without which the rotor's modes
+//!   grow by about (Ω g h)² a substep.
 //! - Friction: the Stribeck law (eq. 39-41) on the slip of journal over inner race (eq. 41).
 //!   Near stick its slope makes the slip relax in well under a microsecond, so the friction
-//!   coefficient of a substep is solved implicitly: F = F_N μ(v + h a − h F/m_slip), with m_slip
-//!   the slip's effective mass (journal, inner race, rotor spin and inner-race spin), and held
-//!   over the substep. The inner race's spin (eq. 32) then advances with the substep's mean
-//!   friction and its drag torque (eq. 28-31).
+//!   force of an evaluation is solved implicitly over the substep it acts in, from the
+//!   half-step before: F = F_N μ(v + h a − h F/m_slip), with m_slip the slip's effective mass
+//!   (journal, inner race, rotor spin and inner-race spin). Its work is counted on the slips of
+//!   the kicks it acts in, so the energy balance closes.
 //! - Outer race: fixed, on its squirrel cage, or on the cage in the damper, with the film from the
 //!   FE-built coefficient table ([`SfdTable`], eq. 9-12) and the housing contact past the film.
 //!   Its mass with the added mass is small next to the film damping and the contact stiffness,
@@ -28,7 +34,8 @@
 //!   (the digital controller's zero-order hold).
 //!
 //! The step is `state + inputs → state + outputs`: allocation-free, deterministic, and without
-//! I/O; its scratch buffers live in the model and carry nothing between steps.
+//! I/O; its scratch buffers live in the model and carry nothing between steps (a state made or
+//! changed outside the step takes [`ReducedModel::refresh_accelerations`]).
 
 use std::f64::consts::TAU;
 
@@ -62,15 +69,13 @@ use friction::implicit_friction_n;
 pub use setup::top_inner_speed_rad_s;
 pub use state::{BearingOutput, BearingState, Inputs, Outputs, State};
 
-/// ω_max·h of the free rotor's RK4 substep (RK4 is stable to 2.78).
-const FREE_STABILITY_PRODUCT: f64 = 2.0;
+/// ω_max·h of the free rotor's substep (the kick–drift–kick step is stable to 2).
+const FREE_STABILITY_PRODUCT: f64 = 1.6;
 
-/// ω·h of the inner race's mode (at the static load rating) in an RK4 substep in contact:
-/// within RK4's stability limit of 2√2, about 3 substeps a cycle. The ringing an impact leaves
-/// in the race is damped by RK4 rather than resolved (the first impacts' peak force 7% low);
-/// the whirl is carried: on the soft support a substep a quarter as long moves the medians of
-/// eight drops by under 2% (tests/physics/reduced_drop.rs).
-const INNER_STABILITY_PRODUCT: f64 = 2.0;
+/// ω·h of the inner race's mode (at the static load rating) in a substep in contact, within
+/// the kick–drift–kick step's limit of 2 with a margin for the contacts' stiffening past that
+/// load.
+const INNER_STABILITY_PRODUCT: f64 = 1.6;
 
 /// Constants of one auxiliary bearing station.
 #[derive(Debug, Clone)]
@@ -82,13 +87,10 @@ struct Station {
     minv_block: [[f64; 2]; 2],
 }
 
-/// Forces held over a substep.
+/// What is held over a step: the magnetic bearings' forces, the drive's torque and each
+/// inner race's drag torque.
 #[derive(Debug, Clone, Copy, Default)]
 struct Held {
-    outer_xy_m: [[f64; 2]; BEARINGS],
-    outer_v_m_s: [[f64; 2]; BEARINGS],
-    friction_coefficient: [f64; BEARINGS],
-    inner_speed_rad_s: [f64; BEARINGS],
     drag_n_m: [f64; BEARINGS],
     amb_force_n: [[f64; 2]; BEARINGS],
     drive_torque_n_m: f64,
@@ -97,11 +99,13 @@ struct Held {
 /// The assembled reduced model.
 pub struct ReducedModel {
     n: usize,
-    /// Column-major n × (2n + 8 + 2u) [−M⁻¹K | −M⁻¹G | M⁻¹ at the journals and the magnetic
-    /// bearings | M⁻¹Tᵀe_x, M⁻¹Tᵀe_y of each unbalance], applied to w = [p; Ω ṗ; the forces at
-    /// the journals and magnetic bearings; each unbalance's force] column by column, so the
-    /// inner loop runs over independent rows and vectorizes.
+    /// Column-major n × (2n + 4 + 2u) [−M⁻¹K | −M⁻¹G | M⁻¹ at the journals | M⁻¹Tᵀe_x,
+    /// M⁻¹Tᵀe_y of each unbalance], applied to w = [p; Ω ṗ; the forces at the journals; each
+    /// unbalance's force] column by column, so the inner loop runs over independent rows and
+    /// vectorizes.
     system: Vec<f64>,
+    /// Column-major n × 4: M⁻¹ at the magnetic bearings' x and y.
+    amb_columns: Vec<f64>,
     reduced_stiffness: DMatrix<f64>,
     gravity_accel: DVector<f64>,
     gravity_m_s2: f64,
@@ -145,16 +149,15 @@ pub struct ReducedModel {
     /// Full-model DOF of each boundary coordinate.
     boundary_full_dofs: Vec<usize>,
     reduced_mass: DMatrix<f64>,
-    // Scratch of the RK4 substep (no state carried between steps).
-    y0: Vec<f64>,
-    k: [Vec<f64>; 4],
-    stage: Vec<f64>,
+    // Scratch of the step (no state carried between steps): the magnetic bearings' share of
+    // p̈ over the step, the product's input and an evaluation's p̈.
+    amb_accel: Vec<f64>,
     w: Vec<f64>,
-    flows: [[Flows; BEARINGS]; 4],
+    acc: Vec<f64>,
 }
 
-/// Coordinates that forces act on: each journal's and each magnetic bearing's x and y.
-const FORCED: usize = 4 * BEARINGS;
+/// The journals' x and y, which the contacts' forces act on.
+const JOURNAL_FORCES: usize = 2 * BEARINGS;
 
 /// One unbalance: magnitude and phase (its directions are columns of the system).
 #[derive(Debug, Clone)]
@@ -229,7 +232,7 @@ impl ReducedModel {
     /// The rotor levitated at `speed_rad_s`: its static deflection with the magnetic-bearing
     /// nodes held at the centre, the bearings' currents carrying its weight (through the
     /// integrators, as in steady levitation), and the geometric centre on its unbalance orbit.
-    pub fn levitated(&self, speed_rad_s: f64) -> Result<State, ReducedError> {
+    pub fn levitated(&mut self, speed_rad_s: f64) -> Result<State, ReducedError> {
         let n = self.n;
         let held: Vec<usize> = self.amb_dofs.iter().flatten().copied().collect();
         let free: Vec<usize> = (0..n).filter(|d| !held.contains(d)).collect();
@@ -260,6 +263,7 @@ impl ReducedModel {
             }
         }
         self.add_unbalance_orbit(&mut state);
+        self.refresh_accelerations(&mut state);
         Ok(state)
     }
 
@@ -267,7 +271,7 @@ impl ReducedModel {
     /// coordinates (physical) taken as they are, the modal amplitudes fitted to the rest in the
     /// mass norm. Bearings unpowered, races at rest: the high-fidelity drop's start.
     pub fn from_full(
-        &self,
+        &mut self,
         full_mass: &DMatrix<f64>,
         q: &[f64],
         qd: &[f64],
@@ -300,6 +304,7 @@ impl ReducedModel {
         for axis in state.amb.iter_mut().flatten() {
             axis.bias_deficit = 1.0;
         }
+        self.refresh_accelerations(&mut state);
         state
     }
 
@@ -310,6 +315,8 @@ impl ReducedModel {
             rotor: vec![0.0; 2 * self.n],
             spin_angle_rad: 0.0,
             spin_speed_rad_s: speed_rad_s,
+            rotor_accel: vec![0.0; self.n],
+            spin_accel_rad_s2: 0.0,
             bearings: [BearingState {
                 temperatures_c: [self.thermal.ambient_c; LUMPS],
                 ..BearingState::default()
@@ -402,6 +409,10 @@ impl ReducedModel {
             let fade = (state.spin_speed_rad_s / 1.0).clamp(-1.0, 1.0);
             held.drive_torque_n_m -= self.brake_torque_n_m * fade;
         }
+        // The magnetic bearings' share of p̈, held over the step.
+        let amb_n: [f64; 2 * BEARINGS] = std::array::from_fn(|k| held.amb_force_n[k / 2][k % 2]);
+        self.amb_accel.fill(0.0);
+        add_product(&mut self.amb_accel, &self.amb_columns, &amb_n);
         // Substeps: fine where a journal is in contact or may reach it within the step, or an
         // inner race rings on its ball set beyond the contact substep's ω·h.
         // The ball sets at the step's start, for the check and the drag torques.
@@ -429,9 +440,8 @@ impl ReducedModel {
             );
         }
         out.bearings = [BearingOutput::default(); BEARINGS];
-        let mut line = None;
         for _ in 0..substeps {
-            line = Some(self.substep(state, &mut held, h, line, out));
+            self.substep(state, &held, h, out);
         }
         out.substeps = substeps;
         state.spin_angle_rad = state.spin_angle_rad.rem_euclid(std::f64::consts::TAU);
@@ -491,10 +501,11 @@ impl ReducedModel {
 
     /// Moves the journal at auxiliary bearing `b` by `dxy_m`. Not part of the step: the
     /// `[test_hooks]` use it to inject faults.
-    pub fn displace_journal(&self, state: &mut State, b: usize, dxy_m: [f64; 2]) {
+    pub fn displace_journal(&mut self, state: &mut State, b: usize, dxy_m: [f64; 2]) {
         let st = &self.stations[b];
         state.rotor[st.ix] += dxy_m[0];
         state.rotor[st.iy] += dxy_m[1];
+        self.refresh_accelerations(state);
     }
 
     /// The first non-finite quantity, looked for from the bodies that feed the others (bus,
@@ -589,59 +600,259 @@ impl ReducedModel {
         let rate_m_s = nrm[0] * v[0] + nrm[1] * v[1];
         // Eq. 36 with the damping of eq. 23 (`hertz_force_n`), the power taken once.
         let elastic_n = self.line_stiffness * penetration_m.powf(LINE_EXPONENT);
+        let normal_n = (elastic_n * (1.0 + 1.5 * self.damping_s_m * rate_m_s)).max(0.0);
         LineContact {
-            normal_n: (elastic_n * (1.0 + 1.5 * self.damping_s_m * rate_m_s)).max(0.0),
+            normal_n,
             elastic_n,
             nrm,
             rate_m_s,
-            tangential_m_s: -nrm[1] * v[0] + nrm[0] * v[1],
+            damping_n_s_m: if normal_n > 0.0 {
+                1.5 * self.damping_s_m * elastic_n
+            } else {
+                0.0
+            },
         }
     }
 
-    /// One substep; `line`, where given, holds the line contacts at its start (the previous
-    /// substep's last, which the outer races' advance leaves as they were). Returns those at its
-    /// end.
-    fn substep(
-        &mut self,
-        state: &mut State,
-        held: &mut Held,
-        h: f64,
-        line: Option<[LineContact; BEARINGS]>,
-        out: &mut Outputs,
-    ) -> [LineContact; BEARINGS] {
+    /// One kick–drift–kick substep (velocity Verlet, first same as last): half a kick with the
+    /// accelerations the state holds, the positions drifted at the half-step velocities, the
+    /// outer races advanced, then one evaluation at the new positions (velocities predicted a
+    /// full kick on) and the second half-kick with its accelerations. The inner race's damping
+    /// (line contact, ball set) is implicit in that kick, so the race's stiff, damped mode on
+    /// its two contacts stays stable up to the step's undamped limit ω h < 2.
+    fn substep(&mut self, state: &mut State, held: &Held, h: f64, out: &mut Outputs) {
         let n = self.n;
-        let base = 2 * n + 2;
-        for b in 0..BEARINGS {
-            held.outer_xy_m[b] = state.bearings[b].outer_xy_m;
-            held.outer_v_m_s[b] = state.bearings[b].outer_v_m_s;
-        }
-        // The contacts at the substep's start: for the friction and RK4's first stage.
-        let start: [(LineContact, BallSetForce); BEARINGS] = std::array::from_fn(|b| {
-            let st = &self.stations[b];
-            let bs = &state.bearings[b];
-            let j = [state.rotor[st.ix], state.rotor[st.iy]];
-            let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-            (
-                match line {
-                    Some(given) => given[b],
-                    None => self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s),
-                },
-                self.ball_set_of(bs),
-            )
-        });
-        // Friction coefficient of the substep, implicit in the slip (see the module
-        // documentation); the Stribeck law's at the slip where the contact is still open.
-        for (b, (c, balls)) in start.iter().enumerate() {
-            let st = &self.stations[b];
-            let omega_i = state.bearings[b].inner_speed_rad_s;
-            held.inner_speed_rad_s[b] = omega_i;
-            let slip = c.tangential_m_s + state.spin_speed_rad_s * self.journal_radius_m
-                - omega_i * self.bore_radius_m;
-            if c.normal_n <= 0.0 {
-                held.friction_coefficient[b] = self.friction.coefficient(slip);
-                continue;
+        let half_h = 0.5 * h;
+        let drive_rad_s2 = held.drive_torque_n_m / self.polar_inertia_kg_m2;
+        let drag_rad_s2 = held.drag_n_m.map(|d| d / self.inner_inertia_kg_m2);
+        // The first half-kick and the drift.
+        {
+            let (p, v) = state.rotor.split_at_mut(n);
+            for i in 0..n {
+                v[i] += half_h * (state.rotor_accel[i] + self.amb_accel[i]);
+                p[i] += h * v[i];
             }
-            let t = [-c.nrm[1], c.nrm[0]];
+        }
+        state.spin_speed_rad_s += half_h * (state.spin_accel_rad_s2 + drive_rad_s2);
+        state.spin_angle_rad += h * state.spin_speed_rad_s;
+        for (bs, drag) in state.bearings.iter_mut().zip(drag_rad_s2) {
+            for k in 0..2 {
+                bs.inner_v_m_s[k] += half_h * bs.inner_a_m_s2[k];
+                bs.inner_xy_m[k] += h * bs.inner_v_m_s[k];
+            }
+            bs.inner_speed_rad_s += half_h * (bs.inner_spin_accel_rad_s2 + drag);
+            let turned_rad = h * bs.inner_speed_rad_s;
+            bs.inner_angle_rad = (bs.inner_angle_rad + turned_rad).rem_euclid(TAU);
+            bs.cage_angle_rad = (bs.cage_angle_rad + self.cage_ratio * turned_rad).rem_euclid(TAU);
+        }
+        let half = self.half_velocities(state);
+        // The outer races (linearly implicit) against the drifted inner races.
+        let sfd: [[f64; 2]; BEARINGS] = std::array::from_fn(|b| self.advance_outer(state, b, h));
+        // Velocities predicted by the rest of the kick, for the forces that depend on them.
+        {
+            let v = &mut state.rotor[n..];
+            for ((v, a), amb) in v.iter_mut().zip(&state.rotor_accel).zip(&self.amb_accel) {
+                *v += half_h * (a + amb);
+            }
+        }
+        state.spin_speed_rad_s += half_h * (state.spin_accel_rad_s2 + drive_rad_s2);
+        for (bs, drag) in state.bearings.iter_mut().zip(drag_rad_s2) {
+            for k in 0..2 {
+                bs.inner_v_m_s[k] += half_h * bs.inner_a_m_s2[k];
+            }
+            bs.inner_speed_rad_s += half_h * (bs.inner_spin_accel_rad_s2 + drag);
+        }
+        let evaluation = self.evaluate(state, held, &half, h);
+        // The gyroscopic term again at the velocities the kick then gives, one fixed-point
+        // pass of the implicit midpoint: explicit in the kick it makes the rotor's modes grow
+        // (by (Ω g h)² a substep), this pass damps them slightly instead.
+        {
+            let omega = state.spin_speed_rad_s;
+            for ((w, a0), a1) in self.w[..n]
+                .iter_mut()
+                .zip(&state.rotor_accel)
+                .zip(&self.acc)
+            {
+                *w = omega * half_h * (a1 - a0);
+            }
+            add_product(&mut self.acc, &self.system[n * n..2 * n * n], &self.w[..n]);
+        }
+        // The second half-kick: v₁ = v_pred + h/2 (a₁ − a₀).
+        {
+            let v = &mut state.rotor[n..];
+            for ((v, a0), a1) in v.iter_mut().zip(&mut state.rotor_accel).zip(&self.acc) {
+                *v += half_h * (a1 - *a0);
+                *a0 = *a1;
+            }
+        }
+        state.spin_speed_rad_s += half_h * (evaluation.spin_accel_rad_s2 - state.spin_accel_rad_s2);
+        state.spin_accel_rad_s2 = evaluation.spin_accel_rad_s2;
+        for (b, e) in evaluation.bearings.iter().enumerate() {
+            let bs = &mut state.bearings[b];
+            for k in 0..2 {
+                bs.inner_v_m_s[k] += half_h * (e.inner_a_m_s2[k] - bs.inner_a_m_s2[k]);
+            }
+            bs.inner_a_m_s2 = e.inner_a_m_s2;
+            bs.inner_speed_rad_s +=
+                half_h * (e.inner_spin_accel_rad_s2 - bs.inner_spin_accel_rad_s2);
+            bs.inner_spin_accel_rad_s2 = e.inner_spin_accel_rad_s2;
+            let st = &self.stations[b];
+            let v = [
+                state.rotor[n + st.ix] - bs.inner_v_m_s[0],
+                state.rotor[n + st.iy] - bs.inner_v_m_s[1],
+            ];
+            let t = [-e.nrm[1], e.nrm[0]];
+            let tangential_m_s = t[0] * v[0] + t[1] * v[1];
+            let slip_m_s = tangential_m_s + state.spin_speed_rad_s * self.journal_radius_m
+                - bs.inner_speed_rad_s * self.bore_radius_m;
+            // The evaluation's flows over the substep it stands for. The friction force acts
+            // in the kicks from the half-step before the evaluation to the one after, so its
+            // work is F h (s₋ + 2 s + s₊)/4 on the slips at those velocities (s₊ half a kick on
+            // with the accelerations just found).
+            let slip_rate_m_s2 = t[0]
+                * (self.acc[st.ix] + self.amb_accel[st.ix] - bs.inner_a_m_s2[0])
+                + t[1] * (self.acc[st.iy] + self.amb_accel[st.iy] - bs.inner_a_m_s2[1])
+                + (state.spin_accel_rad_s2 + drive_rad_s2) * self.journal_radius_m
+                - (bs.inner_spin_accel_rad_s2 + drag_rad_s2[b]) * self.bore_radius_m;
+            let slip_after_m_s = slip_m_s + half_h * slip_rate_m_s2;
+            let friction_power_w =
+                e.friction_n * 0.25 * (e.slip_before_m_s + 2.0 * slip_m_s + slip_after_m_s);
+            let f = &e.flows;
+            let drag_w = -held.drag_n_m[b] * bs.inner_speed_rad_s;
+            bs.heat_j[0] += (drag_w + f.rolling_power_w) * h;
+            bs.heat_j[1] += friction_power_w * h;
+            bs.energy_j[0] += friction_power_w * h;
+            bs.energy_j[1] += f.damping_power_w * h;
+            bs.energy_j[2] += drag_w * h;
+            bs.energy_j[4] += -e.friction_n * tangential_m_s * h;
+            state.dissipated_j[0] += friction_power_w * h;
+            state.dissipated_j[1] += f.damping_power_w * h;
+            state.dissipated_j[2] += drag_w * h;
+            let o = &mut out.bearings[b];
+            o.contact_force_n = e.normal_n;
+            o.peak_contact_force_n = o.peak_contact_force_n.max(e.normal_n);
+            o.friction_force_n = e.friction_n;
+            o.slip_m_s = slip_m_s;
+            o.sfd_force_n = sfd[b];
+            o.inner_offset_m = [
+                bs.inner_xy_m[0] - bs.outer_xy_m[0],
+                bs.inner_xy_m[1] - bs.outer_xy_m[1],
+            ];
+        }
+    }
+
+    /// The velocities the slip of the friction law starts from: each journal's and inner race's,
+    /// the spin and the inner races' spins.
+    fn half_velocities(&self, state: &State) -> HalfVelocities {
+        let n = self.n;
+        HalfVelocities {
+            journal_m_s: std::array::from_fn(|b| {
+                let st = &self.stations[b];
+                [state.rotor[n + st.ix], state.rotor[n + st.iy]]
+            }),
+            inner_m_s: state.bearings.map(|bs| bs.inner_v_m_s),
+            spin_rad_s: state.spin_speed_rad_s,
+            inner_spin_rad_s: state.bearings.map(|bs| bs.inner_speed_rad_s),
+        }
+    }
+
+    /// Sets the accelerations a state holds to those of its positions and velocities: for a
+    /// state made or changed outside the step (its first half-kick takes them).
+    pub fn refresh_accelerations(&mut self, state: &mut State) {
+        let half = self.half_velocities(state);
+        let evaluation = self.evaluate(state, &Held::default(), &half, 0.0);
+        state.rotor_accel.copy_from_slice(&self.acc);
+        state.spin_accel_rad_s2 = evaluation.spin_accel_rad_s2;
+        for (bs, e) in state.bearings.iter_mut().zip(&evaluation.bearings) {
+            bs.inner_a_m_s2 = e.inner_a_m_s2;
+            bs.inner_spin_accel_rad_s2 = e.inner_spin_accel_rad_s2;
+        }
+    }
+
+    /// The accelerations at the state's positions and (predicted) velocities, less the held
+    /// forces: the rotor's into `self.acc`, the rest returned. Each friction force is implicit
+    /// in the slip over the substep `h` from `half` (see the module documentation); each inner
+    /// race's damping implicit over the second half-kick, from the acceleration the state
+    /// holds. With `h` = 0, the explicit accelerations.
+    fn evaluate(
+        &mut self,
+        state: &State,
+        held: &Held,
+        half: &HalfVelocities,
+        h: f64,
+    ) -> Evaluation {
+        let n = self.n;
+        let y = &state.rotor;
+        let omega = state.spin_speed_rad_s;
+        let mut evaluation = Evaluation::default();
+        let mut torque_n_m = 0.0;
+        let mut on_journal = [[0.0; 2]; BEARINGS];
+        for (b, journal_n) in on_journal.iter_mut().enumerate() {
+            let (e, f) = self.bearing_evaluation(state, b, held, half, h);
+            torque_n_m -= self.journal_radius_m * e.friction_n;
+            evaluation.bearings[b] = e;
+            *journal_n = f;
+        }
+        let w = &mut self.w;
+        w[..n].copy_from_slice(&y[..n]);
+        for i in 0..n {
+            w[n + i] = omega * y[n + i];
+        }
+        let forces = 2 * n;
+        for (b, f) in on_journal.iter().enumerate() {
+            w[forces + 2 * b..forces + 2 * b + 2].copy_from_slice(f);
+        }
+        evaluation.spin_accel_rad_s2 = torque_n_m / self.polar_inertia_kg_m2;
+        let spin_accel =
+            evaluation.spin_accel_rad_s2 + held.drive_torque_n_m / self.polar_inertia_kg_m2;
+        let (sin_t, cos_t) = state.spin_angle_rad.sin_cos();
+        for (u, f) in self
+            .unbalances
+            .iter()
+            .zip(w[forces + JOURNAL_FORCES..].chunks_exact_mut(2))
+        {
+            let s = sin_t * u.cos_phase + cos_t * u.sin_phase;
+            let c = cos_t * u.cos_phase - sin_t * u.sin_phase;
+            f[0] = u.magnitude_kg_m * (omega * omega * c - spin_accel * s);
+            f[1] = u.magnitude_kg_m * (omega * omega * s + spin_accel * c);
+        }
+        self.acc.copy_from_slice(self.gravity_accel.as_slice());
+        add_product(&mut self.acc, &self.system, w);
+        evaluation
+    }
+
+    /// One bearing at an evaluation: its line contact and friction (implicit in the slip) and
+    /// its ball set, the inner race's velocity at the kick's end implicit in their damping.
+    /// Returns the force on the journal with it.
+    fn bearing_evaluation(
+        &self,
+        state: &State,
+        b: usize,
+        held: &Held,
+        half: &HalfVelocities,
+        h: f64,
+    ) -> (BearingEvaluation, [f64; 2]) {
+        let n = self.n;
+        let half_h = 0.5 * h;
+        let y = &state.rotor;
+        let st = &self.stations[b];
+        let bs = &state.bearings[b];
+        let c = self.line_contact(
+            [y[st.ix], y[st.iy]],
+            [y[n + st.ix], y[n + st.iy]],
+            bs.inner_xy_m,
+            bs.inner_v_m_s,
+        );
+        let balls = self.ball_set_of(bs);
+        let t = [-c.nrm[1], c.nrm[0]];
+        // Friction, implicit in the slip from the half-step.
+        let (friction_n, slip_before_m_s) = if c.normal_n > 0.0 {
+            let hv = [
+                half.journal_m_s[b][0] - half.inner_m_s[b][0],
+                half.journal_m_s[b][1] - half.inner_m_s[b][1],
+            ];
+            let slip = t[0] * hv[0] + t[1] * hv[1] + half.spin_rad_s * self.journal_radius_m
+                - half.inner_spin_rad_s[b] * self.bore_radius_m;
             let mb = &st.minv_block;
             let inv_lateral = t[0] * (mb[0][0] * t[0] + mb[0][1] * t[1])
                 + t[1] * (mb[1][0] * t[0] + mb[1][1] * t[1]);
@@ -659,187 +870,100 @@ impl ReducedModel {
                 slip + h * free_accel,
                 h * inv_slip_mass,
             );
-            held.friction_coefficient[b] = f / c.normal_n;
-        }
-        // Rotor and inner races by RK4 against the held outer races and coefficients.
-        self.y0[..2 * n].copy_from_slice(&state.rotor);
-        self.y0[2 * n] = state.spin_angle_rad;
-        self.y0[2 * n + 1] = state.spin_speed_rad_s;
-        for (b, bs) in state.bearings.iter().enumerate() {
-            let s = base + 4 * b;
-            self.y0[s..s + 2].copy_from_slice(&bs.inner_xy_m);
-            self.y0[s + 2..s + 4].copy_from_slice(&bs.inner_v_m_s);
-        }
-        let weights = [0.5, 0.5, 1.0];
-        let stage_time = [0.0, 0.5 * h, 0.5 * h, h];
-        self.stage.copy_from_slice(&self.y0);
-        for s in 0..4 {
-            let mut k = std::mem::take(&mut self.k[s]);
-            let contacts = if s == 0 { Some(&start) } else { None };
-            self.flows[s] = self.rotor_derivative(held, stage_time[s], contacts, &mut k);
-            if s < 3 {
-                for ((stage, y0), ki) in self.stage.iter_mut().zip(&self.y0).zip(&k) {
-                    *stage = y0 + weights[s] * h * ki;
-                }
-            }
-            self.k[s] = k;
-        }
-        let [k1, k2, k3, k4] = &self.k;
-        for ((((y, a), b), c), d) in self.y0.iter_mut().zip(k1).zip(k2).zip(k3).zip(k4) {
-            *y += h / 6.0 * (a + 2.0 * b + 2.0 * c + d);
-        }
-        state.rotor.copy_from_slice(&self.y0[..2 * n]);
-        state.spin_angle_rad = self.y0[2 * n];
-        state.spin_speed_rad_s = self.y0[2 * n + 1];
-        // The substep's mean flows, by the RK4 weights: the inner races' spins and heat.
-        let mean = |b: usize, f: fn(&Flows) -> f64| {
-            let fl = &self.flows;
-            (f(&fl[0][b]) + 2.0 * f(&fl[1][b]) + 2.0 * f(&fl[2][b]) + f(&fl[3][b])) / 6.0
+            (f, slip)
+        } else {
+            (0.0, 0.0)
         };
-        for b in 0..BEARINGS {
-            let friction_n = mean(b, |f| f.friction_n);
-            let friction_power_w = mean(b, |f| f.friction_power_w);
-            let torque_n_m = self.bore_radius_m * friction_n
-                + held.drag_n_m[b]
-                + mean(b, |f| f.rolling_torque_n_m);
-            let damping_power_w = mean(b, |f| f.damping_power_w);
-            let rolling_power_w = mean(b, |f| f.rolling_power_w);
-            let s = base + 4 * b;
-            let bs = &mut state.bearings[b];
-            bs.inner_xy_m.copy_from_slice(&self.y0[s..s + 2]);
-            bs.inner_v_m_s.copy_from_slice(&self.y0[s + 2..s + 4]);
-            let previous_rad_s = bs.inner_speed_rad_s;
-            bs.inner_speed_rad_s += h * torque_n_m / self.inner_inertia_kg_m2;
-            let turned_rad = 0.5 * h * (previous_rad_s + bs.inner_speed_rad_s);
-            bs.inner_angle_rad = (bs.inner_angle_rad + turned_rad).rem_euclid(TAU);
-            bs.cage_angle_rad = (bs.cage_angle_rad + self.cage_ratio * turned_rad).rem_euclid(TAU);
-            let drag_w = -held.drag_n_m[b] * 0.5 * (previous_rad_s + bs.inner_speed_rad_s);
-            bs.heat_j[0] += (drag_w + rolling_power_w) * h;
-            bs.heat_j[1] += friction_power_w * h;
-            bs.energy_j[0] += friction_power_w * h;
-            bs.energy_j[1] += damping_power_w * h;
-            bs.energy_j[2] += drag_w * h;
-            bs.energy_j[4] += mean(b, |f| f.whirl_power_w) * h;
-            state.dissipated_j[0] += friction_power_w * h;
-            state.dissipated_j[1] += damping_power_w * h;
-            state.dissipated_j[2] += drag_w * h;
-        }
-        // The outer races (linearly implicit) against the new inner races.
-        let mut end = [LineContact::default(); BEARINGS];
-        for (b, c) in end.iter_mut().enumerate() {
-            let sfd = self.advance_outer(state, b, h);
-            let st = &self.stations[b];
-            let bs = &state.bearings[b];
-            let j = [state.rotor[st.ix], state.rotor[st.iy]];
-            let vj = [state.rotor[n + st.ix], state.rotor[n + st.iy]];
-            *c = self.line_contact(j, vj, bs.inner_xy_m, bs.inner_v_m_s);
-            let o = &mut out.bearings[b];
-            o.contact_force_n = c.normal_n;
-            o.peak_contact_force_n = o.peak_contact_force_n.max(c.normal_n);
-            o.friction_force_n = held.friction_coefficient[b] * c.normal_n;
-            o.slip_m_s = c.tangential_m_s + state.spin_speed_rad_s * self.journal_radius_m
-                - bs.inner_speed_rad_s * self.bore_radius_m;
-            o.sfd_force_n = sfd;
-            o.inner_offset_m = [
-                bs.inner_xy_m[0] - bs.outer_xy_m[0],
-                bs.inner_xy_m[1] - bs.outer_xy_m[1],
-            ];
-        }
-        end
-    }
-
-    /// d/dt of [p, ṗ, θ, Ω, then each inner race's x, y, ẋ, ẏ] at `self.stage`, `tau_s` into
-    /// the substep (the outer races moving on at their velocity from its start); the flows of
-    /// each bearing at that stage. `contacts`, where given, are the stage's contacts, already
-    /// evaluated.
-    fn rotor_derivative(
-        &mut self,
-        held: &Held,
-        tau_s: f64,
-        contacts: Option<&[(LineContact, BallSetForce); BEARINGS]>,
-        dy: &mut [f64],
-    ) -> [Flows; BEARINGS] {
-        let n = self.n;
-        let base = 2 * n + 2;
-        let omega = self.stage[2 * n + 1];
-        let mut torque = held.drive_torque_n_m;
-        let mut flows = [Flows::default(); BEARINGS];
-        let mut on_journal = [[0.0; 2]; BEARINGS];
-        for (b, journal_n) in on_journal.iter_mut().enumerate() {
-            let y = &self.stage;
-            let st = &self.stations[b];
-            let s = base + 4 * b;
-            let (i, vi) = ([y[s], y[s + 1]], [y[s + 2], y[s + 3]]);
-            let (o, vo) = (held.outer_xy_m[b], held.outer_v_m_s[b]);
-            let omega_i = held.inner_speed_rad_s[b];
-            let (c, balls) = match contacts {
-                Some(given) => given[b],
-                None => {
-                    let j = ([y[st.ix], y[st.iy]], [y[n + st.ix], y[n + st.iy]]);
-                    let moved = [o[0] + tau_s * vo[0], o[1] + tau_s * vo[1]];
-                    (
-                        self.line_contact(j.0, j.1, i, vi),
-                        self.ball_set(i, vi, moved, vo, omega_i),
-                    )
-                }
-            };
-            let friction = held.friction_coefficient[b] * c.normal_n;
-            let t = [-c.nrm[1], c.nrm[0]];
-            *journal_n = [
-                -c.normal_n * c.nrm[0] - friction * t[0],
-                -c.normal_n * c.nrm[1] - friction * t[1],
-            ];
-            torque -= self.journal_radius_m * friction;
-            dy[s] = vi[0];
-            dy[s + 1] = vi[1];
-            dy[s + 2] = (balls.on_inner_n[0] - journal_n[0]) / self.inner_mass_kg;
-            dy[s + 3] =
-                (balls.on_inner_n[1] - journal_n[1]) / self.inner_mass_kg - self.gravity_m_s2;
-            let slip =
-                c.tangential_m_s + omega * self.journal_radius_m - omega_i * self.bore_radius_m;
-            flows[b] = Flows {
-                friction_n: friction,
-                friction_power_w: friction * slip,
-                whirl_power_w: -friction * c.tangential_m_s,
-                rolling_torque_n_m: balls.inner_torque_n_m,
-                damping_power_w: (c.normal_n - c.elastic_n) * c.rate_m_s
-                    + balls.damping_power_w
-                    + balls.rolling_power_w,
-                rolling_power_w: balls.rolling_power_w,
-            };
-        }
-        let y = &self.stage;
-        let w = &mut self.w;
-        w[..n].copy_from_slice(&y[..n]);
-        for i in 0..n {
-            w[n + i] = omega * y[n + i];
-        }
-        let forces = 2 * n;
-        for (b, f) in on_journal.iter().enumerate() {
-            w[forces + 2 * b..forces + 2 * b + 2].copy_from_slice(f);
-        }
-        for (a, f) in held.amb_force_n.iter().enumerate() {
-            w[forces + 2 * (BEARINGS + a)..forces + 2 * (BEARINGS + a) + 2].copy_from_slice(f);
-        }
-        let spin_accel = torque / self.polar_inertia_kg_m2;
-        let (sin_t, cos_t) = y[2 * n].sin_cos();
-        for (u, f) in self
-            .unbalances
-            .iter()
-            .zip(w[forces + FORCED..].chunks_exact_mut(2))
-        {
-            let s = sin_t * u.cos_phase + cos_t * u.sin_phase;
-            let c = cos_t * u.cos_phase - sin_t * u.sin_phase;
-            f[0] = u.magnitude_kg_m * (omega * omega * c - spin_accel * s);
-            f[1] = u.magnitude_kg_m * (omega * omega * s + spin_accel * c);
-        }
-        dy[..n].copy_from_slice(&y[n..2 * n]);
-        let acc = &mut dy[n..2 * n];
-        acc.copy_from_slice(self.gravity_accel.as_slice());
-        add_product(acc, &self.system, w);
-        dy[2 * n] = omega;
-        dy[2 * n + 1] = spin_accel;
-        flows
+        // The damping's slope C on the inner race: the line contact's along its normal, the
+        // ball set's radial along its own and its rolling damping's along the tangent.
+        let tb = [-balls.nrm[1], balls.nrm[0]];
+        let ball_damping_n_s_m = if balls.radial_n > 0.0 {
+            balls.radial_damping_n_s_m
+        } else {
+            0.0
+        };
+        let rolling_n_s_m = if balls.deflection_m > 0.0 {
+            balls.rolling_damping_n_m_s / (balls.deflection_m * balls.deflection_m)
+        } else {
+            0.0
+        };
+        let mut damping = [[0.0; 2]; 2];
+        add_radial_stiffness(&mut damping, c.nrm, c.damping_n_s_m, 0.0);
+        add_radial_stiffness(&mut damping, balls.nrm, ball_damping_n_s_m, 0.0);
+        add_radial_stiffness(&mut damping, tb, rolling_n_s_m, 0.0);
+        let m = self.inner_mass_kg;
+        let inner_n = [
+            balls.on_inner_n[0] + c.normal_n * c.nrm[0] + friction_n * t[0],
+            balls.on_inner_n[1] + c.normal_n * c.nrm[1] + friction_n * t[1] - m * self.gravity_m_s2,
+        ];
+        // (m + h/2 C) Δ = h/2 (F − m a₀): the velocity past the prediction at the kick's end.
+        let a = [
+            [m + half_h * damping[0][0], half_h * damping[0][1]],
+            [half_h * damping[1][0], m + half_h * damping[1][1]],
+        ];
+        let r = [
+            half_h * (inner_n[0] - m * bs.inner_a_m_s2[0]),
+            half_h * (inner_n[1] - m * bs.inner_a_m_s2[1]),
+        ];
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let delta = [
+            (a[1][1] * r[0] - a[0][1] * r[1]) / det,
+            (a[0][0] * r[1] - a[1][0] * r[0]) / det,
+        ];
+        // The contacts at the kick's end velocity: the line contact's on both bodies.
+        let along = |u: [f64; 2]| u[0] * delta[0] + u[1] * delta[1];
+        let rate_m_s = c.rate_m_s - along(c.nrm);
+        let normal_n = if c.normal_n > 0.0 {
+            (c.elastic_n * (1.0 + 1.5 * self.damping_s_m * rate_m_s)).max(0.0)
+        } else {
+            0.0
+        };
+        let ball_rate_m_s = balls.rate_m_s + along(balls.nrm);
+        let radial_n = if balls.radial_n > 0.0 {
+            (balls.load_n + ball_damping_n_s_m * ball_rate_m_s).max(0.0)
+        } else {
+            0.0
+        };
+        let (relative_rad_s, push_n) = if balls.deflection_m > 0.0 {
+            let r = balls.relative_rad_s - along(tb) / balls.deflection_m;
+            (r, balls.rolling_damping_n_m_s * r / balls.deflection_m)
+        } else {
+            (0.0, 0.0)
+        };
+        let rolling_power_w = balls.rolling_damping_n_m_s * relative_rad_s * relative_rad_s;
+        let evaluation = BearingEvaluation {
+            inner_a_m_s2: [
+                (-radial_n * balls.nrm[0]
+                    + push_n * tb[0]
+                    + normal_n * c.nrm[0]
+                    + friction_n * t[0])
+                    / m,
+                (-radial_n * balls.nrm[1]
+                    + push_n * tb[1]
+                    + normal_n * c.nrm[1]
+                    + friction_n * t[1])
+                    / m
+                    - self.gravity_m_s2,
+            ],
+            inner_spin_accel_rad_s2: (self.bore_radius_m * friction_n
+                - balls.rolling_damping_n_m_s * relative_rad_s * self.cage_ratio)
+                / self.inner_inertia_kg_m2,
+            normal_n,
+            friction_n,
+            slip_before_m_s,
+            nrm: c.nrm,
+            flows: Flows {
+                damping_power_w: (normal_n - c.elastic_n) * rate_m_s
+                    + (radial_n - balls.load_n) * ball_rate_m_s
+                    + rolling_power_w,
+                rolling_power_w,
+            },
+        };
+        let journal_n = [
+            -normal_n * c.nrm[0] - friction_n * t[0],
+            -normal_n * c.nrm[1] - friction_n * t[1],
+        ];
+        (evaluation, journal_n)
     }
 
     /// One linearly implicit step of an outer race, with K the cage, ball-set and housing
@@ -948,8 +1072,8 @@ struct LineContact {
     nrm: [f64; 2],
     /// Overlap rate along the normal.
     rate_m_s: f64,
-    /// The journal's speed over the inner race's centre along t = (−n_y, n_x) (eq. 41).
-    tangential_m_s: f64,
+    /// d(normal force)/d(overlap rate), where the contact is closed.
+    damping_n_s_m: f64,
 }
 
 /// The ball set's action at a substep.
@@ -960,30 +1084,59 @@ struct BallSetForce {
     /// Elastic radial and axial load (what the drag torque's load term sees).
     load_n: f64,
     axial_n: f64,
-    /// Radial force with its damping.
+    /// Radial force with its damping, and the damping's slope.
     radial_n: f64,
+    radial_damping_n_s_m: f64,
+    /// H of the rolling damping.
+    rolling_damping_n_m_s: f64,
     stiffness_n_m: f64,
-    /// The races' offset and its direction, outer to inner.
+    /// The races' offset and its direction, outer to inner, and the offset's rate.
     deflection_m: f64,
     nrm: [f64; 2],
+    rate_m_s: f64,
+    /// The cage's speed c_r ω_i over the load direction's φ̇.
+    relative_rad_s: f64,
     /// The rolling damping's torque on the inner race's spin.
     inner_torque_n_m: f64,
-    /// Power of the radial damping and of the rolling damping.
+}
+
+/// One bearing's damping flows at an evaluation, over the substep it stands for.
+#[derive(Debug, Clone, Copy, Default)]
+struct Flows {
+    /// Contact damping: line contact, ball set radial and rolling.
     damping_power_w: f64,
     rolling_power_w: f64,
 }
 
-/// One bearing's flows at an RK4 stage, averaged over the substep by the RK4 weights.
+/// The half-step velocities a substep's slip starts from.
+#[derive(Debug, Clone, Copy)]
+struct HalfVelocities {
+    journal_m_s: [[f64; 2]; BEARINGS],
+    inner_m_s: [[f64; 2]; BEARINGS],
+    spin_rad_s: f64,
+    inner_spin_rad_s: [f64; BEARINGS],
+}
+
+/// What an evaluation gives besides p̈: the spin's and each bearing's accelerations (less the
+/// held torques), and each bearing's contact.
 #[derive(Debug, Clone, Copy, Default)]
-struct Flows {
+struct Evaluation {
+    spin_accel_rad_s2: f64,
+    bearings: [BearingEvaluation; BEARINGS],
+}
+
+/// One bearing's part of an [`Evaluation`].
+#[derive(Debug, Clone, Copy, Default)]
+struct BearingEvaluation {
+    inner_a_m_s2: [f64; 2],
+    inner_spin_accel_rad_s2: f64,
+    /// The line contact's normal and friction force, and its normal.
+    normal_n: f64,
     friction_n: f64,
-    friction_power_w: f64,
-    /// The friction's power on the journal's motion relative to the race.
-    whirl_power_w: f64,
-    rolling_torque_n_m: f64,
-    /// Contact damping: line contact, ball set radial and rolling.
-    damping_power_w: f64,
-    rolling_power_w: f64,
+    /// The slip at the half-step the friction's interval starts from.
+    slip_before_m_s: f64,
+    nrm: [f64; 2],
+    flows: Flows,
 }
 
 /// acc += A w for A column-major with acc.len() rows, four rows at a time so that their sums

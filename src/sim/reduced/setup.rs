@@ -1,5 +1,5 @@
 //! Building the reduced model from a validated configuration: the Craig–Bampton rotor, the
-//! ball-set tables, the damper table, the substeps that keep RK4 stable.
+//! ball-set tables, the damper table, the substeps that keep the step stable.
 
 use super::*;
 
@@ -37,7 +37,8 @@ impl ReducedModel {
             .inverse();
         let minv_k = &minv * &red.stiffness;
         let minv_g = &minv * &red.gyroscopic;
-        let mut system = Vec::with_capacity((2 * n + FORCED + 2 * rotor.unbalances.len()) * n);
+        let mut system =
+            Vec::with_capacity((2 * n + JOURNAL_FORCES + 2 * rotor.unbalances.len()) * n);
         for j in 0..n {
             system.extend((0..n).map(|i| -minv_k[(i, j)]));
         }
@@ -56,14 +57,17 @@ impl ReducedModel {
             }
         };
         let amb_dofs = [2, 3].map(|k| [red.boundary_dof(k, Dof::X), red.boundary_dof(k, Dof::Y)]);
-        // M⁻¹'s columns of the coordinates that forces act on: the journals', then the
-        // magnetic bearings' (the order of `forced_force_n`).
-        for k in 0..2 * BEARINGS {
-            for d in [Dof::X, Dof::Y] {
-                let j = red.boundary_dof(k, d);
-                system.extend((0..n).map(|i| minv[(i, j)]));
-            }
-        }
+        // M⁻¹'s columns of the coordinates that forces act on: the journals' in the system, the
+        // magnetic bearings' apart (their forces are held over a step).
+        let minv_columns = |stations: std::ops::Range<usize>| -> Vec<f64> {
+            stations
+                .flat_map(|k| [Dof::X, Dof::Y].map(|d| red.boundary_dof(k, d)))
+                .flat_map(|j| (0..n).map(move |i| (i, j)))
+                .map(|(i, j)| minv[(i, j)])
+                .collect()
+        };
+        system.extend(minv_columns(0..BEARINGS));
+        let amb_columns = minv_columns(BEARINGS..2 * BEARINGS);
         // Each unbalance's acceleration per newton along x and y, M⁻¹ Tᵀ e.
         let tt = red.transform.transpose();
         for u in &rotor.unbalances {
@@ -108,8 +112,6 @@ impl ReducedModel {
             .max((options.step_s * inner_rad_s / INNER_STABILITY_PRODUCT).ceil() as u32)
             .max(free_substeps);
         let stations = [station(0), station(1)];
-        // Rotor coordinates and velocities, spin angle and speed, each inner race's x, y, ẋ, ẏ.
-        let state_len = 2 * n + 2 + 4 * BEARINGS;
         Ok(Self {
             n,
             gravity_accel: &minv * &red.gravity_force_n,
@@ -166,11 +168,10 @@ impl ReducedModel {
                 .flat_map(|&node| [dof(node, Dof::X), dof(node, Dof::Y)])
                 .collect(),
             reduced_mass: red.mass.clone(),
-            y0: vec![0.0; state_len],
-            k: std::array::from_fn(|_| vec![0.0; state_len]),
-            stage: vec![0.0; state_len],
+            amb_columns,
+            amb_accel: vec![0.0; n],
             w: vec![0.0; columns],
-            flows: [[Flows::default(); BEARINGS]; 4],
+            acc: vec![0.0; n],
         })
     }
 }

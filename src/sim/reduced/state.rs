@@ -59,6 +59,10 @@ pub struct BearingState {
     pub inner_xy_m: [f64; 2],
     /// Inner-race velocity.
     pub inner_v_m_s: [f64; 2],
+    /// Inner-race acceleration at this state (what the next substep's first half-kick takes).
+    pub inner_a_m_s2: [f64; 2],
+    /// Inner-race spin acceleration at this state, less the drag torque held over a step.
+    pub inner_spin_accel_rad_s2: f64,
     /// Outer-race centre.
     pub outer_xy_m: [f64; 2],
     /// Outer-race velocity.
@@ -85,6 +89,11 @@ pub struct State {
     pub spin_angle_rad: f64,
     /// Rotor spin speed.
     pub spin_speed_rad_s: f64,
+    /// p̈ at this state, less the magnetic bearings' forces held over a step (what the next
+    /// substep's first half-kick takes: the step's last evaluation is the next one's first).
+    pub rotor_accel: Vec<f64>,
+    /// Spin acceleration at this state, less the drive's and the brake's torque.
+    pub spin_accel_rad_s2: f64,
     /// Each auxiliary bearing.
     pub bearings: [BearingState; BEARINGS],
     /// Each magnetic bearing's x and y axis.
