@@ -266,10 +266,19 @@ fn malformed_traffic_from_a_third_process_changes_no_verdict() {
     let dir = tempfile::tempdir().expect("tempdir");
     let ctrl = controller("vcan0", "none", &[]);
     let out = dir.path().join("noisy.mcap");
+    // A 5 s run, so that the emulator outlives the noise at any real-time factor the guest
+    // gives it (0.15-0.65x measured): its counts are of every frame sent.
     let mut emu = Command::new(BIN)
         .args(["emulate", "--can", "vcan0", "--scenario"])
         .arg(scenario("power-loss.toml"))
-        .args(["--no-publish", "--no-realtime", "--json", "--out"])
+        .args([
+            "--duration-s",
+            "5",
+            "--no-publish",
+            "--no-realtime",
+            "--json",
+            "--out",
+        ])
         .arg(&out)
         .stdout(Stdio::piped())
         .spawn()
@@ -303,6 +312,10 @@ fn malformed_traffic_from_a_third_process_changes_no_verdict() {
         cangen.status.success(),
         "{}",
         String::from_utf8_lossy(&cangen.stderr)
+    );
+    assert!(
+        emu.try_wait().expect("poll emulate").is_none(),
+        "the emulator ended before the noise did, so its counts miss frames"
     );
     let mut stdout = String::new();
     use std::io::Read as _;
