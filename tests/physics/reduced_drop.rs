@@ -25,17 +25,12 @@ struct Run {
 /// configuration's if `None`).
 fn drop(support: SupportKind, duration_s: f64, contact_substep_s: Option<f64>) -> Run {
     let config = MachineConfig::paper().expect("paper machine");
-    let drop = config.drop.clone().expect("[drop]");
     let mut options = Options::from_config(&config);
     options.support = support;
     if let Some(h) = contact_substep_s {
         options.contact_substep_s = h;
     }
-    let mut model = ReducedModel::new(&config, &options).expect("reduced model");
-    let rotor = Rotor::from_config(&config.rotor);
-    let (q, qd) = levitated_full_state(&config, &drop, &rotor).expect("levitated");
-    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
-    let mut state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
+    let (mut model, mut state) = released(&config, &options);
     let start = model.energy(&state);
     let mut out = Outputs::default();
     let (mut peak_force_n, mut peak_penetration_m) = (0.0_f64, 0.0_f64);
@@ -55,6 +50,18 @@ fn drop(support: SupportKind, duration_s: f64, contact_substep_s: Option<f64>) -
         peak_force_n,
         peak_penetration_m,
     }
+}
+
+/// The reduced model of `config` with `options`, and the levitated rotor at the drop speed
+/// released into it (bearings unpowered).
+fn released(config: &MachineConfig, options: &Options) -> (ReducedModel, State) {
+    let drop = config.drop.clone().expect("[drop]");
+    let mut model = ReducedModel::new(config, options).expect("reduced model");
+    let rotor = Rotor::from_config(&config.rotor);
+    let (q, qd) = levitated_full_state(config, &drop, &rotor).expect("levitated");
+    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
+    (model, state)
 }
 
 /// The spin energy lost, the balance's residual, and the terms, for a message.
@@ -126,14 +133,9 @@ fn a_frictionless_drop_keeps_its_energy() {
         .expect("[auxiliary_bearing]");
     ab.static_friction = 0.0;
     ab.dynamic_friction = 0.0;
-    let drop = config.drop.clone().expect("[drop]");
     let mut options = Options::from_config(&config);
     options.support = SupportKind::Fixed;
-    let mut model = ReducedModel::new(&config, &options).expect("reduced model");
-    let rotor = Rotor::from_config(&config.rotor);
-    let (q, qd) = levitated_full_state(&config, &drop, &rotor).expect("levitated");
-    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
-    let mut state = model.from_full(&rotor.mass, &q, &qd, speed_rad_s);
+    let (mut model, mut state) = released(&config, &options);
     let start = model.energy(&state);
     let mechanical = |e: &EnergyTerms| e.lateral_kinetic_j + e.potential_j;
     let mut out = Outputs::default();
