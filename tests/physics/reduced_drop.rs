@@ -378,3 +378,69 @@ fn the_damage_of_a_drop_splits_by_phase_and_follows_the_peak_force() {
         );
     }
 }
+
+/// A levitated machine's auxiliary bearings come to rest: on the squirrel cage and in the
+/// damper, the inner races still turning at 1000 rad/s (as when the rotor is lifted off after a
+/// touchdown), their races settle on the ball set (and the cage, and the film) and are held
+/// there in at least half of 0.8 s (waking where the balls' rolling damping, easing as the spin
+/// slows, moves their equilibrium), at a position where the model's own forces on the inner
+/// race balance (its acceleration, under the resting bound of 0.01 m/s² at the step's start,
+/// under twice that at its end, the spin slowing in between). While they
+/// rest, the spin energy the inner races lose goes only into the drag and the balls' rolling
+/// damping that the bearings count. (On the fixed support the inner race, on the ball set's
+/// contact damping alone, rings at about 0.1 µm and 1 mm/s for longer than this, so it does
+/// not rest.)
+#[test]
+fn levitated_bearings_rest_where_their_forces_balance() {
+    let config = MachineConfig::paper().expect("paper machine");
+    let speed_rad_s = config.rotor.drop_speed_rpm * std::f64::consts::PI / 30.0;
+    let inputs = Inputs::levitating(speed_rad_s);
+    let bearing_terms = |state: &State| -> f64 {
+        state
+            .bearings
+            .iter()
+            .map(|b| b.energy_j[1] + b.energy_j[2])
+            .sum()
+    };
+    for support in [SupportKind::Soft, SupportKind::Sfd] {
+        let mut options = Options::from_config(&config);
+        options.support = support;
+        let mut model = ReducedModel::new(&config, &options).expect("reduced model");
+        let mut state = model.levitated(speed_rad_s).expect("levitated");
+        for bs in &mut state.bearings {
+            bs.inner_speed_rad_s = 1000.0;
+        }
+        model.refresh_accelerations(&mut state);
+        let mut out = Outputs::default();
+        let (mut resting_steps, mut spin_lost_j, mut counted_j) = (0, 0.0, 0.0);
+        for _ in 0..8000 {
+            let before = state.clone();
+            model.step(&mut state, &inputs, &mut out).expect("step");
+            if !out.bearings.iter().all(|b| b.resting) {
+                continue;
+            }
+            resting_steps += 1;
+            spin_lost_j += model.energy(&before).inner_spin_j - model.energy(&state).inner_spin_j;
+            counted_j += bearing_terms(&state) - bearing_terms(&before);
+            let mut check = state.clone();
+            model.refresh_accelerations(&mut check);
+            for (b, bs) in check.bearings.iter().enumerate() {
+                let a = bs.inner_a_m_s2[0].hypot(bs.inner_a_m_s2[1]);
+                assert!(
+                    a < 2e-2,
+                    "{support:?} bearing {b}: resting at {} s with the inner race at {a} m/s²",
+                    state.time_s
+                );
+            }
+        }
+        assert!(
+            resting_steps >= 4000,
+            "{support:?}: resting in {resting_steps} of 8000 steps"
+        );
+        assert!(
+            spin_lost_j > 0.0 && (counted_j - spin_lost_j).abs() < 1e-4 * spin_lost_j,
+            "{support:?}: resting, the inner races lost {spin_lost_j} J of spin, the bearings \
+             counted {counted_j} J"
+        )
+    }
+}

@@ -29,6 +29,11 @@
 //!   Its mass with the added mass is small next to the film damping and the contact stiffness,
 //!   so it advances by a linearly implicit step (springs by the trapezoidal rule, the film's
 //!   damping implicit).
+//! - Resting bearings: where a journal cannot reach its inner race within the step and both
+//!   races are still (slower than 10 µm/s, the forces where they stand accelerating them less
+//!   than 0.01 m/s²), the races are held for the step and only the inner race's spin is
+//!   stepped, under its drag and the balls' rolling damping. A levitated machine's bearings
+//!   rest once settled, and its step is the rotor's alone.
 //! - Thermal network (eq. 43-48) at its own, slower rate on the mean heat of the interval.
 //! - Magnetic bearings ([`crate::model::amb`]), their bus and the spindle drive, held over a step
 //!   (the digital controller's zero-order hold).
@@ -87,14 +92,24 @@ struct Station {
     minv_block: [[f64; 2]; 2],
 }
 
-/// What is held over a step: the magnetic bearings' forces, the drive's torque and each
-/// inner race's drag torque.
+/// What is held over a step: the magnetic bearings' forces, the drive's torque, each inner
+/// race's drag torque, and which bearings rest (and the rolling damping's torque on their
+/// inner races).
 #[derive(Debug, Clone, Copy, Default)]
 struct Held {
     drag_n_m: [f64; BEARINGS],
     amb_force_n: [[f64; 2]; BEARINGS],
     drive_torque_n_m: f64,
+    resting: [bool; BEARINGS],
+    rolling_torque_n_m: [f64; BEARINGS],
 }
+
+/// A bearing rests over a step, its races held where they are, when neither race moves faster
+/// than this nor is accelerated more than [`RESTING_ACCEL_M_S2`] and its journal cannot reach
+/// it within the step. Its races are then within v/ω and a/ω² of their equilibrium, at most
+/// nanometres on the softest support, and only their spin is stepped.
+const RESTING_SPEED_M_S: f64 = 1e-5;
+const RESTING_ACCEL_M_S2: f64 = 1e-2;
 
 /// The assembled reduced model.
 pub struct ReducedModel {
@@ -419,12 +434,22 @@ impl ReducedModel {
         let balls: [BallSetForce; BEARINGS] =
             std::array::from_fn(|b| self.ball_set_of(&state.bearings[b]));
         let free_h = dt / self.free_substeps as f64;
-        let near = (0..BEARINGS).any(|b| {
+        let reach: [bool; BEARINGS] = std::array::from_fn(|b| {
             let (g, closing) = self.gap_and_closing(state, b);
             g + 2.0 * closing.max(0.0) * dt > -1e-6
+        });
+        let near = (0..BEARINGS).any(|b| {
+            reach[b]
                 || balls[b].stiffness_n_m * free_h * free_h
                     > INNER_STABILITY_PRODUCT.powi(2) * self.inner_mass_kg
         });
+        for (b, bs) in state.bearings.iter_mut().enumerate() {
+            held.resting[b] = !reach[b] && self.at_rest_on(bs, &balls[b]);
+            held.rolling_torque_n_m[b] = balls[b].inner_torque_n_m;
+            if held.resting[b] {
+                bs.inner_spin_accel_rad_s2 = balls[b].inner_torque_n_m / self.inner_inertia_kg_m2;
+            }
+        }
         let substeps = if near {
             self.contact_substeps
         } else {
@@ -444,6 +469,9 @@ impl ReducedModel {
             self.substep(state, &held, h, out);
         }
         out.substeps = substeps;
+        for (o, resting) in out.bearings.iter_mut().zip(held.resting) {
+            o.resting = resting;
+        }
         state.spin_angle_rad = state.spin_angle_rad.rem_euclid(std::f64::consts::TAU);
         state.step += 1;
         state.time_s = state.step as f64 * dt;
@@ -635,10 +663,12 @@ impl ReducedModel {
         }
         state.spin_speed_rad_s += half_h * (state.spin_accel_rad_s2 + drive_rad_s2);
         state.spin_angle_rad += h * state.spin_speed_rad_s;
-        for (bs, drag) in state.bearings.iter_mut().zip(drag_rad_s2) {
-            for k in 0..2 {
-                bs.inner_v_m_s[k] += half_h * bs.inner_a_m_s2[k];
-                bs.inner_xy_m[k] += h * bs.inner_v_m_s[k];
+        for ((bs, drag), resting) in state.bearings.iter_mut().zip(drag_rad_s2).zip(held.resting) {
+            if !resting {
+                for k in 0..2 {
+                    bs.inner_v_m_s[k] += half_h * bs.inner_a_m_s2[k];
+                    bs.inner_xy_m[k] += h * bs.inner_v_m_s[k];
+                }
             }
             bs.inner_speed_rad_s += half_h * (bs.inner_spin_accel_rad_s2 + drag);
             let turned_rad = h * bs.inner_speed_rad_s;
@@ -647,7 +677,13 @@ impl ReducedModel {
         }
         let half = self.half_velocities(state);
         // The outer races (linearly implicit) against the drifted inner races.
-        let sfd: [[f64; 2]; BEARINGS] = std::array::from_fn(|b| self.advance_outer(state, b, h));
+        let sfd: [[f64; 2]; BEARINGS] = std::array::from_fn(|b| {
+            if held.resting[b] {
+                [0.0; 2]
+            } else {
+                self.advance_outer(state, b, h)
+            }
+        });
         // Velocities predicted by the rest of the kick, for the forces that depend on them.
         {
             let v = &mut state.rotor[n..];
@@ -656,9 +692,11 @@ impl ReducedModel {
             }
         }
         state.spin_speed_rad_s += half_h * (state.spin_accel_rad_s2 + drive_rad_s2);
-        for (bs, drag) in state.bearings.iter_mut().zip(drag_rad_s2) {
-            for k in 0..2 {
-                bs.inner_v_m_s[k] += half_h * bs.inner_a_m_s2[k];
+        for ((bs, drag), resting) in state.bearings.iter_mut().zip(drag_rad_s2).zip(held.resting) {
+            if !resting {
+                for k in 0..2 {
+                    bs.inner_v_m_s[k] += half_h * bs.inner_a_m_s2[k];
+                }
             }
             bs.inner_speed_rad_s += half_h * (bs.inner_spin_accel_rad_s2 + drag);
         }
@@ -689,8 +727,10 @@ impl ReducedModel {
         state.spin_accel_rad_s2 = evaluation.spin_accel_rad_s2;
         for (b, e) in evaluation.bearings.iter().enumerate() {
             let bs = &mut state.bearings[b];
-            for k in 0..2 {
-                bs.inner_v_m_s[k] += half_h * (e.inner_a_m_s2[k] - bs.inner_a_m_s2[k]);
+            if !held.resting[b] {
+                for k in 0..2 {
+                    bs.inner_v_m_s[k] += half_h * (e.inner_a_m_s2[k] - bs.inner_a_m_s2[k]);
+                }
             }
             bs.inner_a_m_s2 = e.inner_a_m_s2;
             bs.inner_speed_rad_s +=
@@ -788,7 +828,14 @@ impl ReducedModel {
         let mut torque_n_m = 0.0;
         let mut on_journal = [[0.0; 2]; BEARINGS];
         for (b, journal_n) in on_journal.iter_mut().enumerate() {
-            let (e, f) = self.bearing_evaluation(state, b, held, half, h);
+            let (e, f) = if held.resting[b] {
+                (
+                    self.resting_evaluation(&state.bearings[b], held, b),
+                    [0.0; 2],
+                )
+            } else {
+                self.bearing_evaluation(state, b, held, half, h)
+            };
             torque_n_m -= self.journal_radius_m * e.friction_n;
             evaluation.bearings[b] = e;
             *journal_n = f;
@@ -819,6 +866,44 @@ impl ReducedModel {
         self.acc.copy_from_slice(self.gravity_accel.as_slice());
         add_product(&mut self.acc, &self.system, w);
         evaluation
+    }
+
+    /// A resting bearing at an evaluation: its races where they are, its inner race's spin
+    /// braked by the rolling damping held over the step, which the damping takes as heat.
+    fn resting_evaluation(&self, bs: &BearingState, held: &Held, b: usize) -> BearingEvaluation {
+        let rolling_power_w = -held.rolling_torque_n_m[b] * bs.inner_speed_rad_s;
+        BearingEvaluation {
+            inner_a_m_s2: bs.inner_a_m_s2,
+            inner_spin_accel_rad_s2: held.rolling_torque_n_m[b] / self.inner_inertia_kg_m2,
+            flows: Flows {
+                damping_power_w: rolling_power_w,
+                rolling_power_w,
+            },
+            ..BearingEvaluation::default()
+        }
+    }
+
+    /// Whether a bearing's races are at rest, its journal out of reach: both slower than
+    /// [`RESTING_SPEED_M_S`], and each accelerated less than [`RESTING_ACCEL_M_S2`] by the
+    /// forces on it where it stands (the ball set `balls` and gravity on the inner race).
+    fn at_rest_on(&self, bs: &BearingState, balls: &BallSetForce) -> bool {
+        let slow = |v: [f64; 2]| length(v) < RESTING_SPEED_M_S;
+        let m = self.inner_mass_kg;
+        let inner_n = [
+            balls.on_inner_n[0],
+            balls.on_inner_n[1] - m * self.gravity_m_s2,
+        ];
+        if !(slow(bs.inner_v_m_s) && slow(bs.outer_v_m_s))
+            || length(inner_n) >= RESTING_ACCEL_M_S2 * m
+        {
+            return false;
+        }
+        if self.support == SupportKind::Fixed {
+            return true;
+        }
+        let load = self.outer_load(bs, balls);
+        let mass = load.mass_kg[0][0].min(load.mass_kg[1][1]);
+        length(load.force_n) < RESTING_ACCEL_M_S2 * mass
     }
 
     /// One bearing at an evaluation: its line contact and friction (implicit in the slip) and
@@ -973,8 +1058,49 @@ impl ReducedModel {
             return [0.0; 2];
         }
         let bs = state.bearings[b];
+        let v = bs.outer_v_m_s;
+        let load = self.outer_load(&bs, &self.ball_set_of(&bs));
+        let (mass, damping, stiff) = (load.mass_kg, load.damping_n_s_m, load.stiffness_n_m);
+        // Springs by the trapezoidal rule (x' − x = h (v + v')/2, no numerical damping of the
+        // race's oscillation on its cage), the film damping implicit:
+        // (M + hC + h²K/2) v' = M v + h F(x) − h²K v/2.
+        let mut a = [[0.0; 2]; 2];
+        let mut rhs = [0.0; 2];
+        for i in 0..2 {
+            for k in 0..2 {
+                a[i][k] = mass[i][k] + h * damping[i][k] + 0.5 * h * h * stiff[i][k];
+            }
+            rhs[i] = mass[i][0] * v[0] + mass[i][1] * v[1] + h * load.force_n[i]
+                - 0.5 * h * h * (stiff[i][0] * v[0] + stiff[i][1] * v[1]);
+        }
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let v_new = [
+            (a[1][1] * rhs[0] - a[0][1] * rhs[1]) / det,
+            (a[0][0] * rhs[1] - a[1][0] * rhs[0]) / det,
+        ];
+        let x = bs.outer_xy_m;
+        let bs = &mut state.bearings[b];
+        bs.outer_v_m_s = v_new;
+        bs.outer_xy_m = [
+            x[0] + 0.5 * h * (v[0] + v_new[0]),
+            x[1] + 0.5 * h * (v[1] + v_new[1]),
+        ];
+        let mut film_force = load.film_static_n;
+        for (k, f) in film_force.iter_mut().enumerate() {
+            *f -= damping[k][0] * v_new[0] + damping[k][1] * v_new[1];
+        }
+        let film_w = -(film_force[0] * v_new[0] + film_force[1] * v_new[1]);
+        bs.energy_j[1] += load.housing_damping_w * h;
+        bs.energy_j[3] += film_w * h;
+        state.dissipated_j[1] += load.housing_damping_w * h;
+        state.dissipated_j[3] += film_w * h;
+        film_force
+    }
+
+    /// The forces on an outer race (not fixed) where it stands, with the ball set `balls` on
+    /// it, and their slopes.
+    fn outer_load(&self, bs: &BearingState, balls: &BallSetForce) -> OuterLoad {
         let (x, v) = (bs.outer_xy_m, bs.outer_v_m_s);
-        let balls = self.ball_set_of(&bs);
         let m = self.outer_mass_kg;
         let mut mass = [[m, 0.0], [0.0, m]];
         let mut damping = [[0.0; 2]; 2];
@@ -993,7 +1119,7 @@ impl ReducedModel {
                 balls.radial_n / balls.deflection_m,
             );
         }
-        let mut film_force = [0.0; 2];
+        let mut film_static_n = [0.0; 2];
         let mut housing_damping_w = 0.0;
         if let Some(table) = &self.film {
             let r = length(x);
@@ -1025,41 +1151,31 @@ impl ReducedModel {
                 let slope = LINE_EXPONENT * elastic / pen;
                 add_radial_stiffness(&mut stiff, nrm, slope, f / r);
             }
-            film_force = coefficients.static_force_n;
+            film_static_n = coefficients.static_force_n;
         }
-        // Springs by the trapezoidal rule (x' − x = h (v + v')/2, no numerical damping of the
-        // race's oscillation on its cage), the film damping implicit:
-        // (M + hC + h²K/2) v' = M v + h F(x) − h²K v/2.
-        let mut a = [[0.0; 2]; 2];
-        let mut rhs = [0.0; 2];
-        for i in 0..2 {
-            for k in 0..2 {
-                a[i][k] = mass[i][k] + h * damping[i][k] + 0.5 * h * h * stiff[i][k];
-            }
-            rhs[i] = mass[i][0] * v[0] + mass[i][1] * v[1] + h * force[i]
-                - 0.5 * h * h * (stiff[i][0] * v[0] + stiff[i][1] * v[1]);
+        OuterLoad {
+            mass_kg: mass,
+            damping_n_s_m: damping,
+            stiffness_n_m: stiff,
+            force_n: force,
+            film_static_n,
+            housing_damping_w,
         }
-        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-        let v_new = [
-            (a[1][1] * rhs[0] - a[0][1] * rhs[1]) / det,
-            (a[0][0] * rhs[1] - a[1][0] * rhs[0]) / det,
-        ];
-        let bs = &mut state.bearings[b];
-        bs.outer_v_m_s = v_new;
-        bs.outer_xy_m = [
-            x[0] + 0.5 * h * (v[0] + v_new[0]),
-            x[1] + 0.5 * h * (v[1] + v_new[1]),
-        ];
-        for (k, f) in film_force.iter_mut().enumerate() {
-            *f -= damping[k][0] * v_new[0] + damping[k][1] * v_new[1];
-        }
-        let film_w = -(film_force[0] * v_new[0] + film_force[1] * v_new[1]);
-        bs.energy_j[1] += housing_damping_w * h;
-        bs.energy_j[3] += film_w * h;
-        state.dissipated_j[1] += housing_damping_w * h;
-        state.dissipated_j[3] += film_w * h;
-        film_force
     }
+}
+
+/// The forces on an outer race where it stands (the film's less its damping) and their slopes:
+/// mass with the film's added mass, the film's damping, the cage's, ball set's and housing's
+/// stiffness.
+struct OuterLoad {
+    mass_kg: [[f64; 2]; 2],
+    damping_n_s_m: [[f64; 2]; 2],
+    stiffness_n_m: [[f64; 2]; 2],
+    force_n: [f64; 2],
+    /// The film's force at no velocity.
+    film_static_n: [f64; 2],
+    /// The housing contact's damping, where the race meets it.
+    housing_damping_w: f64,
 }
 
 /// The rotor–inner-race line contact at a substep.

@@ -129,6 +129,9 @@ pub struct BearingOutput {
     /// The inner race's centre from the outer race's at the end of the step (the ball set's
     /// deflection): each ball's load follows from its projection.
     pub inner_offset_m: [f64; 2],
+    /// The bearing rested over the step: its races held at their equilibrium, only the inner
+    /// race's spin stepped (its journal out of reach, the races still).
+    pub resting: bool,
 }
 
 /// Outputs of a step.
