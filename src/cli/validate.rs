@@ -301,6 +301,25 @@ pub fn run(args: &ValidateArgs) -> Result<(), CliError> {
                 if c.pass { "agrees" } else { "DISAGREES" }
             );
         }
+        for c in done.iter().filter(|c| c.reduced_failures > 0) {
+            let others = if c.reduced_failures == c.drops.len() {
+                "no figures"
+            } else {
+                "its figures are of the others"
+            };
+            let _ = writeln!(
+                t,
+                "\n{}: the reduced drop failed at {} of {} angles, {others}:",
+                c.case.label,
+                c.reduced_failures,
+                c.drops.len()
+            );
+            for d in &c.drops {
+                if let Some(why) = &d.reduced_failure {
+                    let _ = writeln!(t, "- at {} deg: {why}", d.phase_deg);
+                }
+            }
+        }
         let drawn: Vec<&Comparison> = done
             .iter()
             .filter(|c| !c.case.settings().is_empty())

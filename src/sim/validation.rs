@@ -162,8 +162,11 @@ pub struct PhasedDrop {
     pub phase_deg: f64,
     /// The high-fidelity drop's figures.
     pub high_fidelity: Figures,
-    /// The reduced drop's figures.
-    pub reduced: Figures,
+    /// The reduced drop's figures; none where it failed.
+    pub reduced: Option<Figures>,
+    /// Why the reduced drop failed (a runaway the step refused, with where and when): the case
+    /// then disagrees, and the high-fidelity drop is kept.
+    pub reduced_failure: Option<String>,
     /// The reduced drop's steps.
     pub reduced_steps: u64,
     /// Its contact substeps over all steps.
@@ -195,7 +198,10 @@ pub struct Comparison {
     pub life_ratio: Option<f64>,
     /// Both models' majorities agree on backward whirl.
     pub same_whirl_verdict: bool,
-    /// Every figure within its tolerance.
+    /// The reduced drops that failed (each drop's `reduced_failure` says why); the medians are
+    /// of the others.
+    pub reduced_failures: usize,
+    /// Every reduced drop ran and every figure is within its tolerance.
     pub pass: bool,
     /// The reduced drops' steps, over all drops.
     pub reduced_steps: u64,
@@ -297,13 +303,20 @@ pub fn run_phased_drop(
         }
     };
     let started = Instant::now();
-    let (reduced, run): (DropSummary, ReducedRun) = reduced_drop(&config, &drop).map_err(failed)?;
+    let reduced: Result<(DropSummary, ReducedRun), OfflineDropError> = reduced_drop(&config, &drop);
+    let (reduced_steps, reduced_substeps) = reduced
+        .as_ref()
+        .map_or((0, 0), |(_, run)| (run.steps, run.substeps));
     Ok(PhasedDrop {
         phase_deg,
         high_fidelity,
-        reduced: Figures::from(&reduced),
-        reduced_steps: run.steps,
-        reduced_substeps: run.substeps,
+        reduced: reduced
+            .as_ref()
+            .ok()
+            .map(|(summary, _)| Figures::from(summary)),
+        reduced_failure: reduced.err().map(|e| e.to_string()),
+        reduced_steps,
+        reduced_substeps,
         high_fidelity_wall_s,
         reduced_wall_s: started.elapsed().as_secs_f64(),
         high_fidelity_reused: reference.is_some(),
@@ -313,7 +326,8 @@ pub fn run_phased_drop(
 /// The agreement of a case's drops: the models' medians against the tolerances.
 pub fn compare(case: &Case, drops: Vec<PhasedDrop>) -> Comparison {
     let high_fidelity = Ensemble::of(drops.iter().map(|d| &d.high_fidelity));
-    let reduced = Ensemble::of(drops.iter().map(|d| &d.reduced));
+    let reduced = Ensemble::of(drops.iter().filter_map(|d| d.reduced.as_ref()));
+    let reduced_failures = drops.iter().filter(|d| d.reduced.is_none()).count();
     let (h, r) = (&high_fidelity.median, &reduced.median);
     let error = |r: f64, h: f64| if h != 0.0 { (r - h) / h } else { f64::NAN };
     let contact_force_error = error(r.max_contact_force_n, h.max_contact_force_n);
@@ -331,7 +345,9 @@ pub fn compare(case: &Case, drops: Vec<PhasedDrop>) -> Comparison {
         penetration_error,
         life_ratio,
         same_whirl_verdict,
-        pass: contact_force_error.abs() <= FORCE_TOLERANCE
+        reduced_failures,
+        pass: reduced_failures == 0
+            && contact_force_error.abs() <= FORCE_TOLERANCE
             && penetration_error.abs() <= PENETRATION_TOLERANCE
             && life_agrees
             && same_whirl_verdict,
@@ -379,7 +395,8 @@ mod tests {
         let drop = |phase_deg: f64, hf: f64, reduced: f64| PhasedDrop {
             phase_deg,
             high_fidelity: drop_with(hf, true, Some(100.0)),
-            reduced: drop_with(reduced, true, Some(110.0)),
+            reduced: Some(drop_with(reduced, true, Some(110.0))),
+            reduced_failure: None,
             reduced_steps: 10,
             reduced_substeps: 20,
             high_fidelity_wall_s: 1.0,
@@ -407,6 +424,18 @@ mod tests {
         );
         assert!((c.contact_force_error - (45e3 - 32e3) / 32e3).abs() < 1e-12);
         assert!(!c.pass);
+        // A reduced drop that failed fails the case, the medians of the others within tolerance.
+        let failed = PhasedDrop {
+            reduced: None,
+            reduced_failure: Some("runaway".into()),
+            ..drop(0.0, 30e3, 60e3)
+        };
+        let c = compare(
+            &case,
+            vec![failed, drop(120.0, 32e3, 32e3), drop(240.0, 34e3, 34e3)],
+        );
+        assert_eq!((c.reduced_failures, c.pass), (1, false));
+        assert!((c.contact_force_error - (33e3 - 32e3) / 32e3).abs() < 1e-12);
     }
 
     /// A seeded draw is the same every time, stays in its ranges, reaches every support, sets

@@ -235,3 +235,64 @@ fn reduced_model_agrees_with_the_high_fidelity_drop_on_the_soft_support() {
         assert!((t - 7.8e-3).abs() < 0.5e-3, "{model}: {t}");
     }
 }
+
+/// A reduced drop that fails is a disagreement, not the end of the run: with a 0.3 mm runaway
+/// limit (`[rt] max_penetration_m`, past which the step stops as a runaway) every reduced drop
+/// of the soft case, which goes about 365 µm deep, fails. The case then disagrees (exit 1) and
+/// says why at each angle, and the report keeps the high-fidelity drops (here the reference's:
+/// `[rt]` is not in their key) for a later run to reuse.
+#[test]
+fn a_reduced_drop_that_runs_away_fails_its_case_and_keeps_the_high_fidelity_drops() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let config = dir.path().join("machine.toml");
+    let paper = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml"))
+        .expect("configs/paper.toml");
+    std::fs::write(
+        &config,
+        format!("{paper}\n[rt]\nmax_penetration_m = 3e-4\n"),
+    )
+    .expect("write");
+    let config = config.to_str().expect("UTF-8 path");
+    let reference = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/docs/validation/reference-default.json"
+    );
+    let args = [
+        "validate-reduced",
+        "--config",
+        config,
+        "--cases",
+        "soft",
+        "--phases",
+        "2",
+        "--reference",
+        reference,
+    ];
+    let table = common::run(&args);
+    assert_eq!(table.code, 1, "{}{}", table.stdout, table.stderr);
+    assert!(
+        table
+            .stdout
+            .contains("soft: the reduced drop failed at 2 of 2 angles, no figures")
+            && table.stdout.contains("- at 0 deg: ")
+            && table.stdout.contains("- at 180 deg: ")
+            && table.stdout.contains("max_penetration_m"),
+        "{}",
+        table.stdout
+    );
+    let mut with_json = args.to_vec();
+    with_json.push("--json");
+    let out = common::run(&with_json);
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    let case = &json(&out.stdout)["cases"][0];
+    assert_eq!(case["pass"], false, "{case}");
+    assert_eq!(case["reduced_failures"], 2, "{case}");
+    for drop in case["drops"].as_array().expect("drops") {
+        assert!(drop["reduced"].is_null(), "{drop}");
+        assert_eq!(drop["high_fidelity_reused"], true, "{drop}");
+        let force_n = drop["high_fidelity"]["max_contact_force_n"]
+            .as_f64()
+            .expect("the high-fidelity drop");
+        assert!(force_n > 1e4, "{drop}");
+    }
+}
