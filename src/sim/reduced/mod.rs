@@ -444,9 +444,16 @@ impl ReducedModel {
                     > INNER_STABILITY_PRODUCT.powi(2) * self.inner_mass_kg
         });
         for (b, bs) in state.bearings.iter_mut().enumerate() {
-            held.resting[b] = !reach[b] && self.at_rest_on(bs, &balls[b]);
             held.rolling_torque_n_m[b] = balls[b].inner_torque_n_m;
-            if held.resting[b] {
+            // A resting race's accelerations are those of the forces where it is held.
+            let resting = if reach[b] {
+                None
+            } else {
+                self.resting_accel(bs, &balls[b])
+            };
+            if let Some(inner_a_m_s2) = resting {
+                held.resting[b] = true;
+                bs.inner_a_m_s2 = inner_a_m_s2;
                 bs.inner_spin_accel_rad_s2 = balls[b].inner_torque_n_m / self.inner_inertia_kg_m2;
             }
         }
@@ -883,27 +890,30 @@ impl ReducedModel {
         }
     }
 
-    /// Whether a bearing's races are at rest, its journal out of reach: both slower than
+    /// Whether a bearing's races are at rest, for a journal out of reach: both slower than
     /// [`RESTING_SPEED_M_S`], and each accelerated less than [`RESTING_ACCEL_M_S2`] by the
-    /// forces on it where it stands (the ball set `balls` and gravity on the inner race).
-    fn at_rest_on(&self, bs: &BearingState, balls: &BallSetForce) -> bool {
+    /// forces on it where it stands (the ball set `balls` and gravity on the inner race). If so,
+    /// the inner race's acceleration.
+    fn resting_accel(&self, bs: &BearingState, balls: &BallSetForce) -> Option<[f64; 2]> {
         let slow = |v: [f64; 2]| length(v) < RESTING_SPEED_M_S;
         let m = self.inner_mass_kg;
-        let inner_n = [
-            balls.on_inner_n[0],
-            balls.on_inner_n[1] - m * self.gravity_m_s2,
+        let inner_a_m_s2 = [
+            balls.on_inner_n[0] / m,
+            balls.on_inner_n[1] / m - self.gravity_m_s2,
         ];
         if !(slow(bs.inner_v_m_s) && slow(bs.outer_v_m_s))
-            || length(inner_n) >= RESTING_ACCEL_M_S2 * m
+            || length(inner_a_m_s2) >= RESTING_ACCEL_M_S2
         {
-            return false;
+            return None;
         }
-        if self.support == SupportKind::Fixed {
-            return true;
+        if self.support != SupportKind::Fixed {
+            let load = self.outer_load(bs, balls);
+            let mass = load.mass_kg[0][0].min(load.mass_kg[1][1]);
+            if length(load.force_n) >= RESTING_ACCEL_M_S2 * mass {
+                return None;
+            }
         }
-        let load = self.outer_load(bs, balls);
-        let mass = load.mass_kg[0][0].min(load.mass_kg[1][1]);
-        length(load.force_n) < RESTING_ACCEL_M_S2 * mass
+        Some(inner_a_m_s2)
     }
 
     /// One bearing at an evaluation: its line contact and friction (implicit in the slip) and
