@@ -27,8 +27,8 @@
 //! - Outer race: fixed, on its squirrel cage, or on the cage in the damper, with the film from the
 //!   FE-built coefficient table ([`SfdTable`], eq. 9-12) and the housing contact past the film.
 //!   Its mass with the added mass is small next to the film damping and the contact stiffness,
-//!   so it advances by a linearly implicit step (springs by the trapezoidal rule, the film's
-//!   damping implicit).
+//!   so it advances by a linearly implicit step (positions by the trapezoidal rule, the
+//!   springs and the film's damping at the step's end).
 //! - Resting bearings: where a journal cannot reach its inner race within the step and both
 //!   races are still (slower than 10 µm/s, the forces where they stand accelerating them less
 //!   than 0.01 m/s²), the races are held for the step and only the inner race's spin is
@@ -1071,9 +1071,10 @@ impl ReducedModel {
         let v = bs.outer_v_m_s;
         let load = self.outer_load(&bs, &self.ball_set_of(&bs));
         let (mass, damping, stiff) = (load.mass_kg, load.damping_n_s_m, load.stiffness_n_m);
-        // Springs by the trapezoidal rule (x' − x = h (v + v')/2, no numerical damping of the
-        // race's oscillation on its cage), the film damping implicit:
-        // (M + hC + h²K/2) v' = M v + h F(x) − h²K v/2.
+        // x' − x = h (v + v')/2 with the forces at x', linearized, and the film damping
+        // implicit: (M + hC + h²K/2) v' = M v + h F(x) − h²K v/2. Stable at any substep; on a
+        // linear spring the step's map has determinant 1/(1 + (ωh)²/2), a numerical damping
+        // ratio of about ωh/4 on the race's oscillation on its cage.
         let mut a = [[0.0; 2]; 2];
         let mut rhs = [0.0; 2];
         for i in 0..2 {
