@@ -111,37 +111,39 @@ impl SfdTable {
     fn interpolate(&self, eps: f64) -> Knot {
         let last = self.knots.len() - 1;
         let u = (eps / self.step).clamp(0.0, last as f64);
-        let k = (u.floor() as usize).min(last - 1);
+        // u ≥ 0: the cast is its floor (without the libm call `floor` is on a baseline x86-64).
+        let k = (u as usize).min(last - 1);
         let t = u - k as f64;
-        let p1 = &self.knots[k];
-        let p2 = &self.knots[k + 1];
-        // Neighbours: mirror at ε = 0 (the coefficients are even in ε), linear extension at
-        // the top end.
+        let p1 = self.knots[k];
+        let p2 = self.knots[k + 1];
+        // Neighbours: mirror at ε = 0 (the coefficients are even in ε; the static force is
+        // odd), linear extension at the top end.
+        let p0 = if k == 0 {
+            let mut mirror = self.knots[1];
+            mirror[4] = -mirror[4];
+            mirror
+        } else {
+            self.knots[k - 1]
+        };
+        let p3 = if k + 2 <= last {
+            self.knots[k + 2]
+        } else {
+            std::array::from_fn(|q| 2.0 * p2[q] - p1[q])
+        };
+        // The Hermite basis, once for the five quantities.
+        let t2 = t * t;
+        let t3 = t2 * t;
+        let (h00, h10, h01, h11) = (
+            2.0 * t3 - 3.0 * t2 + 1.0,
+            t3 - 2.0 * t2 + t,
+            -2.0 * t3 + 3.0 * t2,
+            t3 - t2,
+        );
         let mut out = [0.0; 5];
         for q in 0..5 {
-            let p0 = if k == 0 {
-                // Even functions of ε; the static force is odd.
-                if q == 4 {
-                    -self.knots[1][q]
-                } else {
-                    self.knots[1][q]
-                }
-            } else {
-                self.knots[k - 1][q]
-            };
-            let p3 = if k + 2 <= last {
-                self.knots[k + 2][q]
-            } else {
-                2.0 * p2[q] - p1[q]
-            };
-            let m1 = 0.5 * (p2[q] - p0);
-            let m2 = 0.5 * (p3 - p1[q]);
-            let t2 = t * t;
-            let t3 = t2 * t;
-            out[q] = (2.0 * t3 - 3.0 * t2 + 1.0) * p1[q]
-                + (t3 - 2.0 * t2 + t) * m1
-                + (-2.0 * t3 + 3.0 * t2) * p2[q]
-                + (t3 - t2) * m2;
+            let m1 = 0.5 * (p2[q] - p0[q]);
+            let m2 = 0.5 * (p3[q] - p1[q]);
+            out[q] = h00 * p1[q] + h10 * m1 + h01 * p2[q] + h11 * m2;
         }
         out
     }
@@ -151,7 +153,8 @@ impl SfdTable {
     /// eccentricity direction. Allocation-free.
     pub fn coefficients(&self, position_m: [f64; 2]) -> Result<FilmCoefficients, SfdError> {
         let [x, y] = position_m;
-        let e = x.hypot(y);
+        // Positions of micrometres to millimetres: far from where `hypot`'s rescaling matters.
+        let e = (x * x + y * y).sqrt();
         let eps = e / self.clearance_m;
         if !eps.is_finite() {
             return Err(SfdError::NonFinite {
@@ -163,9 +166,15 @@ impl SfdTable {
                 eccentricity_ratio: eps,
             });
         }
-        let (cos, sin) = if e > 0.0 { (x / e, y / e) } else { (1.0, 0.0) };
+        let (cos, sin) = if e > 0.0 {
+            let per_e = 1.0 / e;
+            (x * per_e, y * per_e)
+        } else {
+            (1.0, 0.0)
+        };
         let [gcr, gct, gmr, gmt, fs] = self.interpolate(eps);
-        let s = (1.0 - eps * eps).sqrt();
+        let inv_s = 1.0 / (1.0 - eps * eps).sqrt();
+        let inv_s3 = inv_s * inv_s * inv_s;
         let rotate = |rr: f64, tt: f64| {
             let off = (rr - tt) * cos * sin;
             [
@@ -174,8 +183,8 @@ impl SfdTable {
             ]
         };
         Ok(FilmCoefficients {
-            damping_n_s_m: rotate(gcr / (s * s * s), gct / (s * s * s)),
-            added_mass_kg: rotate(gmr / s, gmt / s),
+            damping_n_s_m: rotate(gcr * inv_s3, gct * inv_s3),
+            added_mass_kg: rotate(gmr * inv_s, gmt * inv_s),
             static_force_n: [fs * cos, fs * sin],
         })
     }

@@ -9,13 +9,14 @@ use super::*;
 /// balls' contact damping as the offset changes and as the load zone turns against the cage.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BallSetRows {
-    speed_step_rad_s: f64,
+    /// 1 / the speed step and 1 / the deflection step: the lookup multiplies.
+    per_speed_step_s_rad: f64,
+    per_deflection_step_1_m: f64,
     rows: Vec<BallSetTable>,
     /// The rows' points interleaved, row after row, for the lookup inside the tables: each
     /// [radial load, rolling damping, radial damping, axial load] (the rows share a spacing).
     grid: Vec<[f64; 4]>,
     points: usize,
-    deflection_step_m: f64,
 }
 
 impl BallSetRows {
@@ -28,10 +29,10 @@ impl BallSetRows {
             .map(|k| bearing.ball_set_table(200e-6, POINTS, 2, k as f64 * speed_step_rad_s))
             .collect();
         Self {
-            speed_step_rad_s,
+            per_speed_step_s_rad: 1.0 / speed_step_rad_s,
+            per_deflection_step_1_m: 1.0 / rows[0].step_m(),
             grid: rows.iter().flat_map(BallSetTable::points).collect(),
             points: POINTS,
-            deflection_step_m: rows[0].step_m(),
             rows,
         }
     }
@@ -42,11 +43,11 @@ impl BallSetRows {
     /// interpolation as [`BallSetTable::sample`] on both rows, from the interleaved grid.
     pub fn at(&self, deflection_m: f64, inner_speed_rad_s: f64) -> BallSetSample {
         let last = self.rows.len() - 1;
-        let x = (inner_speed_rad_s.abs() / self.speed_step_rad_s).min(last as f64);
+        let x = (inner_speed_rad_s.abs() * self.per_speed_step_s_rad).min(last as f64);
         let k = (x as usize).min(last - 1);
         let f = x - k as f64;
         let mix = |p: f64, q: f64| p + (q - p) * f;
-        let d = deflection_m.max(0.0) / self.deflection_step_m;
+        let d = deflection_m.max(0.0) * self.per_deflection_step_1_m;
         let (a, b) = if deflection_m > 0.0 && d < (self.points - 1) as f64 {
             let j = d as usize;
             let g = d - j as f64;
@@ -55,7 +56,7 @@ impl BallSetRows {
                 let lerp = |q: usize| p[0][q] * (1.0 - g) + p[1][q] * g;
                 BallSetSample {
                     force_n: lerp(0),
-                    stiffness_n_m: (p[1][0] - p[0][0]) / self.deflection_step_m,
+                    stiffness_n_m: (p[1][0] - p[0][0]) * self.per_deflection_step_1_m,
                     radial_damping_n_s_m: lerp(2),
                     rolling_damping_n_m_s: lerp(1),
                     axial_n: lerp(3),

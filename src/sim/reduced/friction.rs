@@ -3,9 +3,16 @@
 
 use super::*;
 
-/// Newton steps at most: a fixed bound on a substep's work. From the chord's start the paper's
-/// drops on each support converge in 3 iterations in over 98 % of substeps and in 12 at worst.
+/// Newton steps at most: a fixed bound on a substep's work. From the chord's start, to
+/// [`TOLERANCE`], the paper's damper drop (`cargo bench --bench reduced`, whole drop) takes 2.3
+/// evaluations of μ a solve on average, at most 3 in 98.5 % of solves and 13 at worst.
 const MAX_ITERATIONS: usize = 16;
+
+/// The solve stops when a Newton step is below this fraction of μ_s F_N (0.01 N at 20 kN): far
+/// below what the substep's own error moves the force, and the work counted is that of the
+/// force returned, so the energy balance does not depend on it. A tolerance of 1e-9 took 2.8
+/// evaluations a solve.
+const TOLERANCE: f64 = 1e-6;
 
 /// Solves F = F_N μ(v₀ − c F) for the friction force (c = h/m_slip ≥ 0): F − F_N μ(v₀ − c F)
 /// rises monotonically where μ' ≥ 0 and, for the paper's decay, wherever c F_N |μ'| < 1, so a
@@ -28,7 +35,7 @@ pub(super) fn implicit_friction_n(
         0.0
     };
     let mut f = chord.clamp(lo, hi);
-    let tolerance_n = 1e-9 * bound.max(1e-12);
+    let tolerance_n = TOLERANCE * bound.max(1e-12);
     for _ in 0..MAX_ITERATIONS {
         let v = v0_m_s - compliance_s_kg * f;
         let (mu, slope) = stribeck_with_slope(law, v);

@@ -169,6 +169,9 @@ pub struct ReducedModel {
     amb_accel: Vec<f64>,
     w: Vec<f64>,
     acc: Vec<f64>,
+    /// sin and cos of the spin angle, set at the step's start and turned with it substep by
+    /// substep ([`turn_phase`]).
+    spin_phase: [f64; 2],
 }
 
 /// The journals' x and y, which the contacts' forces act on.
@@ -462,6 +465,7 @@ impl ReducedModel {
         } else {
             self.free_substeps
         };
+        self.spin_phase = phase_of(state.spin_angle_rad);
         let h = dt / substeps as f64;
         // Drag torques (eq. 28-31) at the step's start on the ball set's load, held over it.
         for (b, balls) in balls.iter().enumerate() {
@@ -669,7 +673,9 @@ impl ReducedModel {
             }
         }
         state.spin_speed_rad_s += half_h * (state.spin_accel_rad_s2 + drive_rad_s2);
-        state.spin_angle_rad += h * state.spin_speed_rad_s;
+        let turned_rad = h * state.spin_speed_rad_s;
+        state.spin_angle_rad += turned_rad;
+        self.spin_phase = turn_phase(self.spin_phase, turned_rad, state.spin_angle_rad);
         for ((bs, drag), resting) in state.bearings.iter_mut().zip(drag_rad_s2).zip(held.resting) {
             if !resting {
                 for k in 0..2 {
@@ -679,8 +685,8 @@ impl ReducedModel {
             }
             bs.inner_speed_rad_s += half_h * (bs.inner_spin_accel_rad_s2 + drag);
             let turned_rad = h * bs.inner_speed_rad_s;
-            bs.inner_angle_rad = (bs.inner_angle_rad + turned_rad).rem_euclid(TAU);
-            bs.cage_angle_rad = (bs.cage_angle_rad + self.cage_ratio * turned_rad).rem_euclid(TAU);
+            bs.inner_angle_rad = wrap_angle_rad(bs.inner_angle_rad + turned_rad);
+            bs.cage_angle_rad = wrap_angle_rad(bs.cage_angle_rad + self.cage_ratio * turned_rad);
         }
         let half = self.half_velocities(state);
         // The outer races (linearly implicit) against the drifted inner races.
@@ -806,6 +812,7 @@ impl ReducedModel {
     /// Sets the accelerations a state holds to those of its positions and velocities: for a
     /// state made or changed outside the step (its first half-kick takes them).
     pub fn refresh_accelerations(&mut self, state: &mut State) {
+        self.spin_phase = phase_of(state.spin_angle_rad);
         let half = self.half_velocities(state);
         let evaluation = self.evaluate(state, &Held::default(), &half, 0.0);
         state.rotor_accel.copy_from_slice(&self.acc);
@@ -859,7 +866,7 @@ impl ReducedModel {
         evaluation.spin_accel_rad_s2 = torque_n_m / self.polar_inertia_kg_m2;
         let spin_accel =
             evaluation.spin_accel_rad_s2 + held.drive_torque_n_m / self.polar_inertia_kg_m2;
-        let (sin_t, cos_t) = state.spin_angle_rad.sin_cos();
+        let [sin_t, cos_t] = self.spin_phase;
         for (u, f) in self
             .unbalances
             .iter()
@@ -1301,6 +1308,60 @@ fn length(v: [f64; 2]) -> f64 {
     (v[0] * v[0] + v[1] * v[1]).sqrt()
 }
 
+/// [sin, cos] of an angle.
+fn phase_of(angle_rad: f64) -> [f64; 2] {
+    let (sin, cos) = angle_rad.sin_cos();
+    [sin, cos]
+}
+
+/// The phase [sin θ, cos θ] turned by δ to θ + δ = `angle_rad` by the angle-sum formulas, with
+/// sin δ and cos δ from their Taylor series to δ¹¹ and δ¹² (below 3e-18 for |δ| ≤ 1/4, about
+/// an ulp a turn); a larger turn takes the sine and cosine of `angle_rad`.
+fn turn_phase(phase: [f64; 2], turned_rad: f64, angle_rad: f64) -> [f64; 2] {
+    if turned_rad.abs() > 0.25 {
+        return phase_of(angle_rad);
+    }
+    // Σ (−δ²)ᵏ/(2k+1)! and Σ (−δ²)ᵏ/(2k)!, by Horner's rule in δ².
+    const SIN: [f64; 6] = [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+    ];
+    const COS: [f64; 7] = [
+        1.0,
+        -1.0 / 2.0,
+        1.0 / 24.0,
+        -1.0 / 720.0,
+        1.0 / 40_320.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 479_001_600.0,
+    ];
+    let d2 = turned_rad * turned_rad;
+    let horner = |c: &[f64]| c.iter().rev().fold(0.0, |acc, &k| acc * d2 + k);
+    let sin_d = turned_rad * horner(&SIN);
+    let cos_d = horner(&COS);
+    let [s, c] = phase;
+    [s * cos_d + c * sin_d, c * cos_d - s * sin_d]
+}
+
+/// `angle_rad.rem_euclid(TAU)`, bit for bit: an angle a substep's turn (under a turn) took
+/// out of [0, 2π) comes back by one exact addition (Sterbenz), without `fmod`'s call.
+fn wrap_angle_rad(angle_rad: f64) -> f64 {
+    if (0.0..TAU).contains(&angle_rad) {
+        angle_rad
+    } else if (TAU..2.0 * TAU).contains(&angle_rad) {
+        angle_rad - TAU
+    } else if (-TAU..0.0).contains(&angle_rad) {
+        // The sum may round up to 2π itself, as `rem_euclid` does.
+        angle_rad + TAU
+    } else {
+        angle_rad.rem_euclid(TAU)
+    }
+}
+
 /// Adds the stiffness of a central force f(r) along n: k_r n nᵀ + (f/r)(I − n nᵀ).
 fn add_radial_stiffness(stiff: &mut [[f64; 2]; 2], nrm: [f64; 2], radial: f64, tangential: f64) {
     for i in 0..2 {
@@ -1315,6 +1376,43 @@ fn add_radial_stiffness(stiff: &mut [[f64; 2]; 2], nrm: [f64; 2], radial: f64, t
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Turning the phase substep by substep follows sin and cos of the summed angle: 40,000
+    /// turns of up to 1/4 rad (a second of the fastest spin at 10 kHz) drift less than 1e-12,
+    /// and a turn past 1/4 rad takes the angle's own sine and cosine.
+    #[test]
+    fn turned_phase_follows_the_angle() {
+        let mut angle_rad = 0.3_f64;
+        let mut phase = phase_of(angle_rad);
+        for k in 0..40_000 {
+            let turned_rad = 0.25 * ((k as f64 * 0.37).sin());
+            angle_rad += turned_rad;
+            phase = turn_phase(phase, turned_rad, angle_rad);
+        }
+        let (sin, cos) = angle_rad.sin_cos();
+        assert!((phase[0] - sin).abs() < 1e-12 && (phase[1] - cos).abs() < 1e-12);
+        assert_eq!(turn_phase([0.0, 1.0], 0.5, 2.0), phase_of(2.0));
+    }
+
+    /// The wrap equals `rem_euclid(2π)` on angles a turn takes out of [0, 2π) and beyond.
+    #[test]
+    fn wrapped_angle_is_the_euclidean_remainder() {
+        for a in [
+            0.0,
+            1.0,
+            TAU - 1e-15,
+            TAU,
+            TAU + 0.5,
+            2.0 * TAU - 1e-12,
+            -1e-300,
+            -0.5,
+            -TAU + 1e-9,
+            3.0 * TAU + 0.1,
+            -7.0,
+        ] {
+            assert_eq!(wrap_angle_rad(a), a.rem_euclid(TAU), "{a}");
+        }
+    }
 
     /// The blocked product equals nalgebra's, for row counts with and without a remainder.
     #[test]

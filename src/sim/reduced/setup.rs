@@ -172,6 +172,7 @@ impl ReducedModel {
             amb_accel: vec![0.0; n],
             w: vec![0.0; columns],
             acc: vec![0.0; n],
+            spin_phase: [0.0, 1.0],
         })
     }
 }
