@@ -111,7 +111,7 @@ impl SfdTable {
     fn interpolate(&self, eps: f64) -> Knot {
         let last = self.knots.len() - 1;
         let u = (eps / self.step).clamp(0.0, last as f64);
-        // u ≥ 0: the cast is its floor (without the libm call `floor` is on a baseline x86-64).
+        // u ≥ 0, so the cast is its floor (`floor` is a libm call on baseline x86-64).
         let k = (u as usize).min(last - 1);
         let t = u - k as f64;
         let p1 = self.knots[k];

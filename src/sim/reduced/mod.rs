@@ -1378,8 +1378,9 @@ mod tests {
     use super::*;
 
     /// Turning the phase substep by substep follows sin and cos of the summed angle: 40,000
-    /// turns of up to 1/4 rad (a second of the fastest spin at 10 kHz) drift less than 1e-12,
-    /// and a turn past 1/4 rad takes the angle's own sine and cosine.
+    /// turns (a second of substeps in contact at 10 kHz) of up to 1/4 rad (20,000 rpm turns
+    /// 0.05 rad in a 25 µs substep) drift less than 1e-12, and a turn past 1/4 rad takes the
+    /// angle's own sine and cosine.
     #[test]
     fn turned_phase_follows_the_angle() {
         let mut angle_rad = 0.3_f64;
